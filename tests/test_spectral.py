@@ -181,3 +181,54 @@ def test_harmonic_bands_never_overlap():
     h = harmonics(p.f, p.pxx, 0.04, n=5)
     assert sum(r["share"] for r in h) <= 1.0 + 1e-9
     assert h[0]["share"] > 0.5
+
+
+@pytest.mark.parametrize(("window", "overlap"), [("boxcar", 0.0), ("hann", 0.5), ("hann", 0.0),
+                                                  ("hamming", 0.75)])
+def test_welch_dof_matches_the_scatter_of_white_noise(window, overlap):
+    """ν from Percival & Walden's formula against the estimate's own scatter: for white noise each
+    bin is S·χ²_ν/ν, so var(P)/mean(P)² = 2/ν. 400 records × 60 interior bins; the empirical ν is
+    good to about ±4 %."""
+    rng = np.random.default_rng(7)
+    x = rng.standard_normal((400, 4096))
+    ratios = []
+    for rec in x:
+        p = welch_psd(rec, 1.0, segment_s=256, window=window, overlap=overlap, detrend=None)
+        ratios.append(p.pxx[30:90])
+    r = np.array(ratios)
+    nu_empirical = 2.0 / (r.var(axis=0) / r.mean(axis=0) ** 2).mean()
+    nu = p.dof
+    if window == "boxcar" and overlap == 0.0:
+        assert nu == pytest.approx(2 * 16)
+    if window == "hann" and overlap == 0.5:
+        assert nu == pytest.approx(2 * 31 / (1 + 2 * (1 - 1 / 31) * 0.1667**2), rel=2e-3)
+    assert nu_empirical == pytest.approx(nu, rel=0.08)
+    assert p.settings()["dof"] == nu
+
+
+def test_peak_range_one_clear_peak_and_two_competing():
+    fs, n = 10.0, 60_000
+    t = np.arange(n) / fs
+    rng = np.random.default_rng(3)
+    noise = 0.3 * rng.standard_normal(n)
+    one = np.sin(2 * np.pi * 0.5 * t) + noise
+    p = welch_psd(one, fs, segment_s=102.4)
+    pr = spectral.peak_range(p.f, p.pxx, p.dof)
+    assert pr.regions == 1 and pr.f_lo <= 0.5 <= pr.f_hi and pr.f_hi - pr.f_lo <= 2 * p.df
+    assert pr.f_peak == pytest.approx(0.5, abs=p.df / 4)
+    # two tones of equal power: both are inside the range, as two regions
+    two = np.sin(2 * np.pi * 0.5 * t) + np.sin(2 * np.pi * 1.3 * t) + noise
+    p2 = welch_psd(two, fs, segment_s=102.4)
+    pr2 = spectral.peak_range(p2.f, p2.pxx, p2.dof)
+    assert pr2.regions == 2 and pr2.f_lo <= 0.5 + p2.df and pr2.f_hi >= 1.3 - p2.df
+    # the weaker of two unequal tones (power ratio 1/4) is resolved away by a 50-window estimate
+    p3 = welch_psd(np.sin(2 * np.pi * 0.5 * t) + 0.5 * np.sin(2 * np.pi * 1.3 * t) + noise, fs,
+                   segment_s=102.4)
+    assert spectral.peak_range(p3.f, p3.pxx, p3.dof).regions == 1
+    # ...and a 2-window estimate cannot tell them apart (F(ν, ν) is wide at ν ≈ 4)
+    short = welch_psd((np.sin(2 * np.pi * 0.5 * t) + 0.8 * np.sin(2 * np.pi * 1.3 * t))[:2048]
+                      + noise[:2048], fs, segment_s=102.4, overlap=0.0)
+    assert short.dof == pytest.approx(4.0)
+    assert spectral.peak_range(short.f, short.pxx, short.dof).regions == 2
+    with pytest.raises(SpectrumError, match="confidence"):
+        spectral.peak_range(p.f, p.pxx, p.dof, confidence=1.0)

@@ -54,11 +54,19 @@ def test_read_heave_raw_units_and_bad_status(shared):
 
 
 def test_waverider_hm0_tz_tp_against_his_every_record(shared):
+    """The buoy's own window (8 × 256 samples, no taper, no overlap: ν = 16) against its .his row.
+
+    Tp: within one 0.005 Hz bin of ours on most records, and on every record inside our Tp's 90 %
+    range (bins whose density our estimate cannot tell from the peak's). The buoy computed its
+    spectrum on board from data that is not bit-identical to the logged .raw (no alignment
+    reproduces its Hm0 better than ~1.5 % record to record), so where a record has two near-equal
+    peaks the two estimates may pick different ones. At ν = 16 that range is wide (median 0.045 Hz);
+    the default estimate below (ν ≈ 30) narrows it."""
     x, t0, _ = _day(shared)
     his = waves.read_datawell_his(shared.file(*WR, "buoy}2005-07.his"))
     assert len(his) == 48
     fs = waves.WAVERIDER_FS
-    n_ok_tp = n_bimodal = checked = 0
+    n_bin = checked = 0
     hm0_ratios = []
     for _, row in his.iterrows():
         i1 = round(((row.time - t0).total_seconds() - HIS_LAG_S) * fs)
@@ -66,33 +74,29 @@ def test_waverider_hm0_tz_tp_against_his_every_record(shared):
         if i0 < 0:
             continue  # the first record's window starts before this day's files
         p = spectral.welch_psd(x[i0:i1], fs, segment_s=256 / fs, window="boxcar", overlap=0.0)
-        w = waves.wave_parameters(p.f, p.pxx, df=p.df, fmin=0.025, fmax=0.58)
+        assert p.dof == pytest.approx(16.0)
+        w = waves.wave_parameters(p.f, p.pxx, df=p.df, fmin=0.025, fmax=0.58, dof=p.dof)
         checked += 1
         hm0_ratios.append(w["hm0_m"] / row.hm0_m)
         assert w["hm0_m"] == pytest.approx(row.hm0_m, rel=0.05), row.time
         assert w["tz_s"] == pytest.approx(row.tz_s, rel=0.05), row.time
-        # the buoy's Tp is quantised to its 0.005 Hz bins: within 5 % or within one bin in frequency
-        if abs(w["tp_s"] / row.tp_s - 1) <= 0.05 or abs(1 / w["tp_s"] - 1 / row.tp_s) <= p.df:
-            n_ok_tp += 1
-        else:
-            # Only where the spectrum has two near-equal peaks: ours is at least 60 % as high at the
-            # buoy's peak frequency as at our own peak, so the choice between the peaks is a coin
-            # toss.
-            band = (p.f >= 0.025) & (p.f <= 0.58)
-            k = int(np.argmin(np.abs(p.f - 1 / row.tp_s)))
-            assert p.pxx[k] >= 0.6 * p.pxx[band].max(), row.time
-            n_bimodal += 1
+        # the buoy's Tp is quantised to its 0.005 Hz bins
+        same_bin = abs(1 / w["tp_s"] - 1 / row.tp_s) <= p.df * 1.01
+        n_bin += same_bin
+        assert w["tp_min_s"] * 0.999 <= row.tp_s <= w["tp_max_s"] * 1.001, row.time
     assert checked == 47
     assert abs(np.mean(hm0_ratios) - 1) < 0.02
     assert np.std(hm0_ratios) < 0.02
-    assert n_ok_tp >= 38 and n_ok_tp + n_bimodal == checked
+    assert n_bin >= 38
 
 
 def test_waverider_default_psd_per_file(shared):
-    """The plain use: each 30-min file with trialkit's default Welch window against its .his row."""
+    """The plain use: each 30-min file with trialkit's default Welch window (Hann, 50 %: ν ≈ 32)
+    against its .his row; the buoy's Tp is inside our 90 % Tp range on every record."""
     his = waves.read_datawell_his(shared.file(*WR, "buoy}2005-07.his"))
     _, _, files = _day(shared)
-    ratios = []
+    ratios, widths = [], []
+    n_bin = 0
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DataWarning)
         for f in files:
@@ -100,10 +104,16 @@ def test_waverider_default_psd_per_file(shared):
             row = his[(his.time >= start) & (his.time < start + dt.timedelta(minutes=30))].iloc[0]
             _, h = waves.read_heave(f)
             par = waves.heave_parameters(h, waves.WAVERIDER_FS)
-            assert par["nperseg"] == 256
+            assert par["nperseg"] == 256 and 25 < par["dof"] < 34
             ratios.append(par["hm0_m"] / row.hm0_m)
+            assert par["tp_min_s"] * 0.999 <= row.tp_s <= par["tp_max_s"] * 1.001, f.name
+            same_bin = abs(1 / par["tp_s"] - 1 / row.tp_s) <= par["df_hz"] * 1.01
+            n_bin += same_bin
+            widths.append(1 / par["tp_min_s"] - 1 / par["tp_max_s"])
     r = np.array(ratios)
     assert abs(r.mean() - 1) < 0.02 and r.std() < 0.05 and np.all(np.abs(r - 1) < 0.12)
+    assert n_bin >= 36
+    assert np.median(widths) <= 4 * 0.005 + 1e-9  # a few bins, not the whole swell band
 
 
 def test_ndbc_41010_hm0_vs_wvht(shared):

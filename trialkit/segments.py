@@ -162,6 +162,10 @@ class ChannelStats:
     harmonics: list[dict[str, Any]]
     psd: spectral.PSD | None
     warnings: list[str] = field(default_factory=list)
+    dominant_frequency_range_hz: tuple[float, float] = (math.nan, math.nan)
+    """Bins [Hz] whose density cannot be told from the peak's at 90 % (:func:`spectral.peak_range`)."""
+    dominant_peaks: int = 0
+    """Separate regions in that range: 2 or more means competing peaks."""
 
     def to_json(self) -> dict[str, Any]:
         """The ``--json`` entry (DESIGN.md §4); units named for each quantity."""
@@ -169,7 +173,8 @@ class ChannelStats:
         return {
             "unit": u,
             "units": {"mean": u, "variance": f"{u}^2" if u else "", "std": u, "atr": u,
-                      "dominant_frequency_hz": "Hz", "harmonics.power": f"{u}^2" if u else ""},
+                      "dominant_frequency_hz": "Hz", "dominant_frequency_range_hz": "Hz",
+                      "harmonics.power": f"{u}^2" if u else ""},
             "n": self.n,
             "fs_hz": self.fs_hz,
             "mean": self.mean,
@@ -181,6 +186,8 @@ class ChannelStats:
             "max": self.maximum,
             "dominant_frequency_hz": self.dominant_frequency_hz,
             "frequency_resolution_hz": self.frequency_resolution_hz,
+            "dominant_frequency_range_hz": list(self.dominant_frequency_range_hz),
+            "dominant_peaks": self.dominant_peaks,
             "psd": self.psd.settings() if self.psd is not None else None,
             "harmonics": self.harmonics,
             "warnings": self.warnings,
@@ -385,6 +392,11 @@ class SegmentTable:
             if c0 is not None:
                 span += (f"; resolution {c0.frequency_resolution_hz:.4g} Hz, "
                          f"ATR window {c0.atr_window_s:.3g} s")
+                lo, hi = c0.dominant_frequency_range_hz
+                if math.isfinite(lo) and math.isfinite(hi):
+                    span += f"; characteristic frequency within {lo:.4g}–{hi:.4g} Hz at 90 %"
+                    if c0.dominant_peaks > 1:
+                        span += f" ({c0.dominant_peaks} competing peaks)"
             lines.append(span)
             for cs in s.channels.values():
                 for w in cs.warnings:
@@ -551,13 +563,15 @@ def _channel_stats(address: str, unit: str, x: FloatArray, fs: float, psd_second
                    warns: list[str]) -> ChannelStats:
     psd = spectral.welch_psd(x, fs, segment_s=psd_seconds)
     fd, res = spectral.dominant_frequency(psd.f, psd.pxx, fmin=fmin)
+    pr = spectral.peak_range(psd.f, psd.pxx, psd.dof, fmin=fmin)
     harm = spectral.harmonics(psd.f, psd.pxx, fd, n_harmonics) if math.isfinite(fd) else []
     d = stats.describe(x, fs, atr_window_s=atr_window_s, dominant_frequency_hz=fd)
     return ChannelStats(address=address, unit=unit, n=d["n"], fs_hz=fs, mean=d["mean"],
                         variance=d["variance"], std=d["std"], atr=d["atr"],
                         atr_window_s=d["atr_window_s"], minimum=d["min"], maximum=d["max"],
                         dominant_frequency_hz=fd, frequency_resolution_hz=res, harmonics=harm,
-                        psd=psd, warnings=warns)
+                        psd=psd, warnings=warns, dominant_frequency_range_hz=(pr.f_lo, pr.f_hi),
+                        dominant_peaks=pr.regions)
 
 
 def _common_grid(a: _Channel, b: _Channel, t0: float, t1: float

@@ -30,6 +30,7 @@ import numpy as np
 import numpy.typing as npt
 import scipy.fft
 import scipy.signal
+import scipy.stats
 
 from .errors import TrialkitError
 
@@ -88,11 +89,16 @@ class PSD:
         m = band_mask(self.f, fmin, fmax)
         return float(np.sum(self.pxx[m]) * self.df)
 
+    @property
+    def dof(self) -> float:
+        """Equivalent degrees of freedom of each bin (:func:`welch_dof`) [–]."""
+        return welch_dof(self.window, self.nperseg, self.n_windows, _noverlap(self.nperseg, self.overlap))
+
     def settings(self) -> dict[str, Any]:
         """The estimator's settings, for provenance."""
         return {"nperseg": self.nperseg, "segment_s": self.segment_s, "df_hz": self.df,
                 "window": self.window, "overlap": self.overlap, "detrend": self.detrend,
-                "n_windows": self.n_windows, "fs_hz": self.fs}
+                "n_windows": self.n_windows, "fs_hz": self.fs, "dof": self.dof}
 
 
 @dataclass(frozen=True)
@@ -333,6 +339,111 @@ def dominant_frequency(
     else:
         delta = 0.0
     return float(f[k] + delta * df), df
+
+
+def welch_dof(window: str, nperseg: int, n_windows: int, noverlap: int) -> float:
+    """Equivalent degrees of freedom ν of a Welch estimate [–].
+
+    ν = 2K / (1 + 2 ∑_{m=1}^{K−1} (1 − m/K) ρ(m)²), with K windows and ρ(m) the correlation of the
+    taper with itself shifted by m window steps (Percival & Walden 1993, Eq. 292b; Welch 1967).
+    ``2K`` for non-overlapping windows; ≈ 1.89·K for a Hann window at 50 % overlap. Each bin's
+    estimate is then distributed as S·χ²_ν/ν. The per-window detrend is not counted (it costs the
+    lowest bins a little).
+    """
+    if n_windows < 1:
+        return math.nan
+    win = np.asarray(scipy.signal.get_window(window, nperseg), dtype=np.float64)
+    energy = float(win @ win)
+    step = nperseg - noverlap
+    acc = 0.0
+    for m in range(1, n_windows):
+        shift = m * step
+        if shift >= nperseg:
+            break
+        rho = float(win[: nperseg - shift] @ win[shift:]) / energy
+        acc += (1.0 - m / n_windows) * rho * rho
+    return 2.0 * n_windows / (1.0 + 2.0 * acc)
+
+
+@dataclass(frozen=True)
+class PeakRange:
+    """Where a PSD's highest peak can be, given the estimate's own scatter.
+
+    Attributes
+    ----------
+    f_peak
+        Interpolated peak frequency [Hz] (:func:`dominant_frequency`).
+    f_lo, f_hi
+        Lowest and highest bin centre [Hz] whose density is statistically indistinguishable from the
+        peak's at ``confidence`` (see :func:`peak_range`).
+    regions
+        Number of separate runs of such bins: 1 for one clear peak, 2 or more when the spectrum has
+        near-equal peaks and the choice between them is within the estimate's noise.
+    dof
+        Equivalent degrees of freedom the test used [–].
+    confidence
+        Two-sided confidence level of the test [–].
+    """
+
+    f_peak: float
+    f_lo: float
+    f_hi: float
+    regions: int
+    dof: float
+    confidence: float
+
+
+def peak_range(
+    f: FloatArray,
+    pxx: FloatArray,
+    dof: float,
+    *,
+    fmin: float = 0.0,
+    fmax: float | None = None,
+    confidence: float = 0.9,
+) -> PeakRange:
+    """The frequencies a PSD's peak is not distinguishable from.
+
+    Two bins of a spectral estimate with ν degrees of freedom each scatter as S·χ²_ν/ν, so where
+    their true densities are equal the ratio of their estimates follows F(ν, ν). A bin is kept when
+    its ratio to the highest bin is above the lower ``(1 − confidence)/2`` quantile of F(ν, ν):
+    the data cannot say its true density is lower than the peak's. The peak frequency is then only
+    known to lie in [``f_lo``, ``f_hi``]; ``regions > 1`` says the spectrum has competing peaks.
+
+    Parameters
+    ----------
+    f, pxx
+        Frequencies [Hz] and density [u²/Hz].
+    dof
+        Equivalent degrees of freedom per bin (:attr:`PSD.dof`, or the operator's figure for a
+        published spectrum).
+    fmin, fmax
+        Search band [Hz]; the zero-frequency bin is never chosen.
+    confidence
+        Two-sided confidence level, 0 < confidence < 1.
+    """
+    if not 0.0 < confidence < 1.0:
+        raise SpectrumError(f"confidence must be in (0, 1), got {confidence}")
+    if not dof > 0:
+        raise SpectrumError(f"degrees of freedom must be > 0, got {dof}")
+    f = np.asarray(f, dtype=np.float64)
+    p = np.asarray(pxx, dtype=np.float64)
+    m = band_mask(f, fmin, fmax) & (f > 0) & np.isfinite(p)
+    if not np.any(m) or not np.any(p[m] > 0):
+        return PeakRange(math.nan, math.nan, math.nan, 0, float(dof), confidence)
+    even = len(f) > 2 and np.allclose(np.diff(f), f[1] - f[0], rtol=1e-6)
+    idx = np.flatnonzero(m)
+    pmax = float(p[idx].max())
+    if even:
+        fp, _ = dominant_frequency(f, np.where(m, p, 0.0), fmin=fmin, fmax=fmax)
+    else:
+        fp = float(f[idx[np.argmax(p[idx])]])
+    threshold = pmax / float(scipy.stats.f.ppf(0.5 + confidence / 2.0, dof, dof))
+    keep = m & (p >= threshold)
+    kept = np.flatnonzero(keep)
+    regions = 1 + int(np.count_nonzero(np.diff(kept) > 1))
+    return PeakRange(f_peak=fp, f_lo=float(min(f[kept[0]], fp)), f_hi=float(max(f[kept[-1]], fp)),
+                     regions=regions, dof=float(dof), confidence=confidence)
 
 
 def peak_band(f: FloatArray, f0: float, half_width_bins: float = 2.0) -> npt.NDArray[np.bool_]:

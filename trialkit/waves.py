@@ -79,6 +79,8 @@ def wave_parameters(
     df: FloatArray | float | None = None,
     fmin: float = 0.0,
     fmax: float | None = None,
+    dof: float | None = None,
+    confidence: float = 0.9,
 ) -> dict[str, float]:
     """Spectral wave parameters of a heave spectrum.
 
@@ -90,12 +92,27 @@ def wave_parameters(
         Bin widths [Hz]; default: the grid's own spacing.
     fmin, fmax
         Integration band [Hz].
+    dof
+        Equivalent degrees of freedom of each bin [–]; when given, the peak period's range is added.
+    confidence
+        Two-sided confidence level of that range [–].
 
     Returns
     -------
     dict
         ``m0`` [m²], ``hm0_m`` = 4√m0 [m], ``tp_s`` = 1/f_peak [s] (log-parabola between bins on an
-        even grid, the peak bin otherwise), ``tm01_s`` = m0/m1 [s], ``tz_s`` = √(m0/m2) [s].
+        even grid, the peak bin otherwise), ``tm01_s`` = m0/m1 [s], ``tz_s`` = √(m0/m2) [s]; with
+        ``dof``, also ``tp_min_s`` and ``tp_max_s`` [s], the periods of the spectrum's bins whose
+        density cannot be told from the peak's (:func:`trialkit.spectral.peak_range`), and
+        ``tp_peaks``, the number of separate such regions (2 or more: competing peaks, and Tp could
+        as well be the other one).
+
+    Notes
+    -----
+    Tp is the least stable of these numbers. A 30-min record gives a spectrum of 16–32 degrees of
+    freedom, so where a sea has two near-equal peaks (swell and wind sea) two analyses of the same
+    waves, or two buoys, can pick different ones; Hm0 and Tz do not move like that. Give ``dof``
+    and compare a reference Tp against [``tp_min_s``, ``tp_max_s``], not against ``tp_s`` alone.
     """
     f = np.asarray(f, dtype=np.float64)
     s = np.asarray(s, dtype=np.float64)
@@ -109,13 +126,20 @@ def wave_parameters(
     else:
         idx = np.flatnonzero(band)
         fp = float(f[idx[np.argmax(s[idx])]]) if len(idx) else math.nan
-    return {
+    out = {
         "m0": m0,
         "hm0_m": 4.0 * math.sqrt(m0) if m0 > 0 else math.nan,
         "tp_s": 1.0 / fp if fp and math.isfinite(fp) and fp > 0 else math.nan,
         "tm01_s": m0 / m1 if m1 > 0 else math.nan,
         "tz_s": math.sqrt(m0 / m2) if m2 > 0 else math.nan,
     }
+    if dof is not None:
+        pr = spectral.peak_range(f, np.where(band, s, 0.0), dof, fmin=fmin, fmax=fmax,
+                                 confidence=confidence)
+        out.update(tp_min_s=1.0 / pr.f_hi if pr.f_hi > 0 else math.nan,
+                   tp_max_s=1.0 / pr.f_lo if pr.f_lo > 0 else math.nan,
+                   tp_peaks=float(pr.regions))
+    return out
 
 
 def heave_parameters(
@@ -129,11 +153,12 @@ def heave_parameters(
     """Wave parameters from a heave record [m] at ``fs`` [Hz] via trialkit's Welch PSD.
 
     The default band 0.025–0.58 Hz is the Waverider's own spectral band. Returns
-    :func:`wave_parameters` plus ``df_hz`` and ``nperseg``.
+    :func:`wave_parameters` (with the peak period's 90 % range) plus ``df_hz``, ``nperseg`` and
+    ``dof``.
     """
     p = spectral.welch_psd(np.asarray(heave, dtype=np.float64), fs, segment_s=segment_s)
-    out = wave_parameters(p.f, p.pxx, df=p.df, fmin=fmin, fmax=fmax)
-    out.update(df_hz=p.df, nperseg=float(p.nperseg))
+    out = wave_parameters(p.f, p.pxx, df=p.df, fmin=fmin, fmax=fmax, dof=p.dof)
+    out.update(df_hz=p.df, nperseg=float(p.nperseg), dof=p.dof)
     return out
 
 
