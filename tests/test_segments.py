@@ -148,6 +148,10 @@ def test_cli_segments_json_csv_markdown(trial):
               "frequency_resolution_hz", "harmonics"]:
         assert k in ch
     assert ch["unit"] == "rad" and ch["frequency_resolution_hz"] == pytest.approx(0.01, rel=0.01)
+    # one clear 0.123 Hz peak: a one-region range a bin or two wide around it
+    lo, hi = ch["dominant_frequency_range_hz"]
+    assert ch["dominant_peaks"] == 1 and lo <= 0.123 <= hi and hi - lo <= 0.021
+    assert ch["units"]["dominant_frequency_range_hz"] == "Hz" and ch["psd"]["dof"] > 40
     assert d["segments"][1]["status"] == "too_short"
     r = CliRunner().invoke(main, ["segments", str(trial.path), "--segment", "I=100:2900", "--csv"])
     assert r.exit_code == 0 and r.output.splitlines()[0].startswith("segment,characteristic")

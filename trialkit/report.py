@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import datetime as _dt
 import html
+import math
 import os
 import platform
 import warnings
@@ -172,13 +173,16 @@ def _segment_table_html(table: SegmentTable) -> str:
             f, u = plots.display_scale(c.unit)
             harm = "; ".join(f"{h['order']}× {h['frequency_hz']:.3g} Hz {100 * h['share']:.2g}%"
                              for h in c.harmonics)
+            lo, hi = c.dominant_frequency_range_hz
+            rng = (f"{lo:.3g}–{hi:.3g}" + (f" ({c.dominant_peaks} peaks)" if c.dominant_peaks > 1 else "")
+                   if math.isfinite(lo) and math.isfinite(hi) else "—")
             det.append([s.name, a, u or "-", c.mean * f, c.std * f, c.variance * f * f, c.atr * f,
-                        c.atr_window_s, c.dominant_frequency_hz, c.frequency_resolution_hz, harm])
+                        c.atr_window_s, c.dominant_frequency_hz, rng, c.frequency_resolution_hz, harm])
     if det:
         out.append("<h3>All statistics (display units; --json gives SI)</h3>")
         out.append(_table(["segment", "channel", "unit", "mean", "std", "variance", "ATR",
-                           "ATR window (s)", "f_d (Hz)", "Δf (Hz)", "harmonics (share)"], det,
-                          left=3))
+                           "ATR window (s)", "f_d (Hz)", "f_d 90 % range (Hz)", "Δf (Hz)",
+                           "harmonics (share)"], det, left=3))
     tr_rows = []
     for s in table.segments:
         if s.transfer is None:
