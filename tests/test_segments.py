@@ -101,10 +101,36 @@ def test_auto_finds_stretches_with_reasons(trial):
     assert spans[0][1] <= 3000.5 and spans[1][0] >= 3059.5  # split at the gap
     assert abs(spans[1][1] - 7200) <= 60 and abs(spans[2][0] - 7200) <= 60  # at the mean shift
     cands = tab.auto["candidates"]
-    assert {c["ended_by"] for c in cands} >= {"gap", "mean shift"}
+    ended = " ".join(c["ended_by"] for c in cands)
+    assert "gap in attitude:" in ended and "mean shift in attitude:pitch" in ended
+    assert set(tab.auto["per_channel"]) == {"attitude:pitch", "attitude:roll"}
     tab1 = segment_statistics(trial, auto=1)
     rej = [c for c in tab1.auto["candidates"] if not c["accepted"]]
     assert len(rej) == 2 and all("not among the 1 longest" in c["reason"] for c in rej)
+
+
+def test_auto_needs_every_channel_stationary(tmp_path):
+    """Roll's variance triples for 20 minutes where pitch stays steady: with both channels the
+    stretch is cut there, with pitch alone it is not."""
+    rng = np.random.default_rng(5)
+    t = np.arange(0, 2 * 3600, 1 / FS)
+    pitch = 0.02 * np.sin(2 * np.pi * 0.12 * t) + 0.002 * rng.standard_normal(len(t))
+    roll = 0.01 * np.sin(2 * np.pi * 0.12 * t + 1) + 0.001 * rng.standard_normal(len(t))
+    burst = (t > 3600) & (t < 4800)
+    roll[burst] *= 3
+    with TrialWriter(tmp_path / "t") as w:
+        w.write_stream("attitude", {"t": t + T0, "roll": roll, "pitch": pitch},
+                       {"roll": "rad", "pitch": "rad"}, time_base="utc", derived=True)
+    tr = open_trial(tmp_path / "t")
+    one = segment_statistics(tr, channels=["attitude:pitch"], auto=1)
+    assert one["A1"].t1 - one["A1"].t0 > 7000
+    both = segment_statistics(tr, auto=3)
+    spans = [(s.t0, s.t1) for s in both]
+    # nothing straddles the burst's edges; the burst itself is a (different) stationary stretch
+    assert all(not (t0 < e - 60 and t1 > e + 60) for t0, t1 in spans for e in (3600, 4800))
+    assert any(abs(t1 - 3600) <= 60 for _, t1 in spans)
+    assert "variance change in attitude:roll" in " ".join(c["ended_by"]
+                                                         for c in both.auto["candidates"])
 
 
 def test_find_stationary_rejects_trend_and_short():

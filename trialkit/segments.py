@@ -24,7 +24,9 @@ Rules
 
 Automatic segments (:func:`find_stationary`)
 --------------------------------------------
-``--auto N`` picks the N longest *stationary stretches* of one channel (the first of ``channels``):
+``--auto N`` picks the N longest *stationary stretches*: spans stationary in every channel of
+``channels`` (for one channel, steps 1–5 below; for several, each channel's accepted stretches are
+intersected, intersections shorter than ``min_duration_s`` are rejected, and the N longest kept):
 
 1. The record is split at **gaps**: a step in ``t`` longer than 3× the median step, or a NaN sample.
 2. Each gap-free run is cut into blocks of ``block_s`` (default 60 s), each with its mean m and
@@ -668,7 +670,8 @@ def segment_statistics(
     channels
         ``STREAM:CHANNEL`` addresses; default ``attitude:pitch``, ``attitude:roll``.
     auto
-        Add the N longest stationary stretches of the first channel (:func:`find_stationary`).
+        Add the N longest stretches that are stationary in every channel of ``channels``
+        (:func:`find_stationary` per channel, then intersected).
     input, output
         Channels for the transmissibility (e.g. glider and towed-body vertical acceleration).
     psd_seconds
@@ -710,8 +713,7 @@ def segment_statistics(
         opts = dict(auto_options or {})
         if psd_seconds is not None:
             opts.setdefault("min_duration_s", 8 * psd_seconds)
-        found, auto_info = find_stationary(first.t, first.x, auto, **opts)
-        auto_info["channel"] = chans[0]
+        found, auto_info = _auto_segments([(c, data[c].t, data[c].x) for c in chans], auto, opts)
         segs.extend((s, "auto") for s in found)
     if not segs and not auto:
         span = (float(first.t[0]), float(first.t[-1])) if len(first.t) else (0.0, 0.0)
@@ -946,6 +948,69 @@ def find_stationary(
     if len(segs) < n:
         info["note"] = f"only {len(segs)} of {n} requested stationary stretches found"
     return segs, info
+
+
+def _auto_segments(channels: list[tuple[str, FloatArray, FloatArray]], n: int,
+                   opts: dict[str, Any]) -> tuple[list[Segment], dict[str, Any]]:
+    """``--auto n`` over one or more channels (module notes): each channel's stationary stretches,
+    intersected. ``channels``: (address, t [s from the trial's first sample], samples)."""
+    if len(channels) == 1:
+        addr, t, x = channels[0]
+        segs, info = find_stationary(t, x, n, **opts)
+        info["channel"] = addr
+        return segs, info
+    per: dict[str, dict[str, Any]] = {}
+    spans: list[tuple[float, float, str]] | None = None
+    min_duration = math.inf
+    for addr, t, x in channels:
+        _, inf = find_stationary(t, x, 1 << 30, **opts)
+        per[addr] = inf
+        min_duration = min(min_duration, float(inf.get("rule", {}).get("min_duration_s", 0.0)))
+        ok = sorted((c["t0"], c["t1"], f"{c['ended_by']} in {addr}")
+                    for c in inf["candidates"] if c["accepted"])
+        spans = ok if spans is None else _intersect(spans, ok)
+    cands: list[dict[str, Any]] = []
+    for t0, t1, ended in spans or []:
+        c: dict[str, Any] = {"t0": t0, "t1": t1, "duration_s": t1 - t0, "ended_by": ended}
+        if c["duration_s"] < min_duration:
+            c["accepted"], c["reason"] = False, (
+                f"stationary in every channel for only {c['duration_s']:.0f} s "
+                f"(shorter than {min_duration:.0f} s)")
+        else:
+            c["accepted"], c["reason"] = True, "stationary in every channel"
+        cands.append(c)
+    ok_c = sorted((c for c in cands if c["accepted"]), key=lambda c: -c["duration_s"])
+    for c in ok_c[n:]:
+        c["accepted"], c["reason"] = False, f"stationary, but not among the {n} longest"
+    chosen = sorted(ok_c[:n], key=lambda c: c["t0"])
+    segs = []
+    for i, c in enumerate(chosen, 1):
+        c["name"] = f"A{i}"
+        segs.append(Segment(f"A{i}", c["t0"], c["t1"]))
+    first = next(iter(per.values()))
+    info: dict[str, Any] = {"requested": n, "channel": " ∩ ".join(per), "rule": first["rule"],
+                            "candidates": cands, "found": len(segs), "per_channel": per}
+    if len(segs) < n:
+        info["note"] = (f"only {len(segs)} of {n} requested stretches are stationary in every "
+                        "channel")
+    return segs, info
+
+
+def _intersect(a: list[tuple[float, float, str]], b: list[tuple[float, float, str]]
+               ) -> list[tuple[float, float, str]]:
+    """Intersection of two sorted lists of disjoint intervals (t0 [s], t1 [s], what ends it); each
+    piece keeps the label of the interval that ends first."""
+    out: list[tuple[float, float, str]] = []
+    i = j = 0
+    while i < len(a) and j < len(b):
+        lo, hi = max(a[i][0], b[j][0]), min(a[i][1], b[j][1])
+        if hi > lo:
+            out.append((lo, hi, a[i][2] if a[i][1] <= b[j][1] else b[j][2]))
+        if a[i][1] < b[j][1]:
+            i += 1
+        else:
+            j += 1
+    return out
 
 
 _AUTO_RULE = ("split at gaps (a step > gap_factor x the median step, or a NaN); cut each run into "
