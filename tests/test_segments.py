@@ -185,6 +185,12 @@ def test_cli_segments_json_csv_markdown(trial):
     assert r.exit_code == 0 and r.output.startswith("| segment |")
     r = CliRunner().invoke(main, ["segments", str(trial.path), "--auto", "2"])
     assert r.exit_code == 0 and "candidates:" in r.output
+    # --channels repeated or comma-separated: the same table
+    outs = [CliRunner().invoke(main, ["segments", str(trial.path), "--segment", "I=100:2900", *args,
+                                      "--csv"]).output
+            for args in (["--channels", "attitude:roll,attitude:pitch"],
+                         ["--channels", "attitude:roll", "--channels", "attitude:pitch"])]
+    assert outs[0] == outs[1] and "mean attitude:roll" in outs[0] and "mean attitude:pitch" in outs[0]
 
 
 def test_cli_errors(trial, tmp_path):

@@ -10,10 +10,10 @@ from .cli import emit_json, friendly, json_option, overwrite_option, progress
 from .errors import InputError
 
 
-def _channels(value: str | None) -> list[str] | None:
-    if not value:
-        return None
-    return [c.strip() for c in value.split(",") if c.strip()]
+def _channels(values: tuple[str, ...]) -> list[str] | None:
+    """``--channels`` given once with commas, repeated, or both; duplicates dropped, order kept."""
+    out = [c.strip() for v in values for c in v.split(",") if c.strip()]
+    return list(dict.fromkeys(out)) or None
 
 
 @click.command("segments")
@@ -22,9 +22,10 @@ def _channels(value: str | None) -> list[str] | None:
               help="A segment: seconds from the trial's first sample, or ISO-8601 times "
                    "(repeatable).")
 @click.option("--auto", "auto", type=click.IntRange(min=1), metavar="N",
-              help="Add the N longest stationary stretches of the first channel.")
-@click.option("--channels", metavar="STREAM:CHANNEL,...",
-              help="Channels to analyse [default: attitude:pitch,attitude:roll].")
+              help="Add the N longest stretches stationary in every channel.")
+@click.option("--channels", multiple=True, metavar="STREAM:CHANNEL,...",
+              help="Channels to analyse, comma-separated or repeated "
+                   "[default: attitude:pitch,attitude:roll].")
 @click.option("--input", "input_", metavar="STREAM:CHANNEL",
               help="Transmissibility input (e.g. the glider's vertical acceleration).")
 @click.option("--output", "output", metavar="STREAM:CHANNEL",
@@ -42,7 +43,7 @@ def _channels(value: str | None) -> list[str] | None:
 @click.option("--markdown", "as_md", is_flag=True, help="Print the table as Markdown.")
 @json_option
 @friendly
-def segments_cmd(trial: str, segments: tuple[str, ...], auto: int | None, channels: str | None,
+def segments_cmd(trial: str, segments: tuple[str, ...], auto: int | None, channels: tuple[str, ...],
                  input_: str | None, output: str | None, psd_seconds: float | None,
                  excitation: float | None, n_harmonics: int, atr_window: float | None,
                  as_csv: bool, as_md: bool, as_json: bool) -> None:
@@ -123,8 +124,8 @@ def stability_cmd(coeffs: str | None, as_json: bool) -> None:
               help="Segments (as for `trialkit segments`).")
 @click.option("--auto", "auto", type=click.IntRange(min=1), metavar="N",
               help="Add the N longest stationary stretches.")
-@click.option("--channels", metavar="STREAM:CHANNEL,...",
-              help="Channels [default: attitude:pitch,attitude:roll].")
+@click.option("--channels", multiple=True, metavar="STREAM:CHANNEL,...",
+              help="Channels, comma-separated or repeated [default: attitude:pitch,attitude:roll].")
 @click.option("--input", "input_", metavar="STREAM:CHANNEL", help="Transmissibility input.")
 @click.option("--output", "output", metavar="STREAM:CHANNEL", help="Transmissibility output.")
 @click.option("--psd-seconds", type=click.FloatRange(min=0, min_open=True), metavar="S",
@@ -133,7 +134,7 @@ def stability_cmd(coeffs: str | None, as_json: bool) -> None:
 @json_option
 @friendly
 def report_cmd(trial: str, out: str, run: str | None, segments: tuple[str, ...],
-               auto: int | None, channels: str | None, input_: str | None, output: str | None,
+               auto: int | None, channels: tuple[str, ...], input_: str | None, output: str | None,
                psd_seconds: float | None, overwrite: bool, as_json: bool) -> None:
     """Write one self-contained HTML report: tables, time histories, PSDs, ledger, provenance.
 
