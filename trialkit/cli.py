@@ -57,6 +57,15 @@ def emit_json(obj: dict[str, Any]) -> None:
     click.echo(json.dumps(_clean(obj), indent=1, allow_nan=False))
 
 
+def comma_list(values: tuple[str, ...] | str | None) -> list[str] | None:
+    """A list option given once with commas, repeated, or both (``--x a,b --x c``): the items in
+    order, duplicates dropped; ``None`` when empty."""
+    if isinstance(values, str):
+        values = (values,)
+    out = [c.strip() for v in values or () for c in v.split(",") if c.strip()]
+    return list(dict.fromkeys(out)) or None
+
+
 def json_option(f: Callable[..., Any]) -> Callable[..., Any]:
     """The shared ``--json`` flag."""
     return click.option("--json", "as_json", is_flag=True, help="Print one JSON document on stdout.")(f)

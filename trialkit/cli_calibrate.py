@@ -9,7 +9,7 @@ from typing import Any
 
 import click
 
-from .cli import emit_json, friendly, json_option, overwrite_option, progress
+from .cli import comma_list, emit_json, friendly, json_option, overwrite_option, progress
 
 
 def _fmt_value(v: float) -> str:
@@ -61,10 +61,10 @@ def _print_result(res: Any) -> None:
               help="Fitted configuration to write (a complete one `trialkit sim` runs).")
 @click.option("--run", "run_out", type=click.Path(file_okay=False), metavar="RUN",
               help="Calibrated RUN folder [default: <FITTED>-run beside --out].")
-@click.option("--params", default=None, metavar="a.b,c.d",
-              help="Configuration keys to fit [default: the cables' normal drag, bending "
-                   "stiffness and damping, the body's pitch damping and restoring derivatives, "
-                   "the items' net buoyancy].")
+@click.option("--params", multiple=True, metavar="a.b,c.d",
+              help="Configuration keys to fit, comma-separated or repeated [default: the cables' "
+                   "normal drag, bending stiffness and damping, the body's pitch damping and "
+                   "restoring derivatives, the items' net buoyancy].")
 @click.option("--bounds", multiple=True, metavar="KEY=LO:HI",
               help="Bounds of a fitted parameter (repeatable) [default: physical bounds].")
 @click.option("--offset", type=float, default=None, metavar="S",
@@ -96,7 +96,7 @@ def _print_result(res: Any) -> None:
 @json_option
 @friendly
 def calibrate_cmd(trial: str, segment: str, config: str, sets: tuple[str, ...], out: str,
-                  run_out: str | None, params: str | None, bounds: tuple[str, ...],
+                  run_out: str | None, params: tuple[str, ...], bounds: tuple[str, ...],
                   offset: float | None, glider: str | None, imu: str | None, pitch: str | None,
                   depth: str | None, validate: tuple[str, ...], weights: str | None,
                   engine: str, scheduler: str | None, workers: int | None, max_evals: int,
@@ -123,7 +123,7 @@ def calibrate_cmd(trial: str, segment: str, config: str, sets: tuple[str, ...], 
         start = towsim.load_config(config, list(sets))
     except towsim.ConfigError as e:
         raise ConfigError(str(e)) from None
-    names = [p.strip() for p in params.split(",") if p.strip()] if params else None
+    names = comma_list(params)
     with progress(max_evals, "calibrating") as bar:
         res = calibrate(trial, segment, start, params=names, bounds=list(bounds), offset=offset,
                         glider=glider, imu=imu, pitch=pitch, depth=depth, validate=list(validate),

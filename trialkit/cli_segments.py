@@ -6,14 +6,8 @@ from pathlib import Path
 
 import click
 
-from .cli import emit_json, friendly, json_option, overwrite_option, progress
+from .cli import comma_list, emit_json, friendly, json_option, overwrite_option, progress
 from .errors import InputError
-
-
-def _channels(values: tuple[str, ...]) -> list[str] | None:
-    """``--channels`` given once with commas, repeated, or both; duplicates dropped, order kept."""
-    out = [c.strip() for v in values for c in v.split(",") if c.strip()]
-    return list(dict.fromkeys(out)) or None
 
 
 @click.command("segments")
@@ -68,7 +62,7 @@ def segments_cmd(trial: str, segments: tuple[str, ...], auto: int | None, channe
     t = open_trial(trial)
     total = len(segments) + (auto or 0)
     with progress(max(total, 1), "segments") as bar:
-        table = segment_statistics(t, list(segments), _channels(channels), auto=auto,
+        table = segment_statistics(t, list(segments), comma_list(channels), auto=auto,
                                    input=input_, output=output, psd_seconds=psd_seconds,
                                    excitation_hz=excitation, n_harmonics=n_harmonics,
                                    atr_window_s=atr_window, on_segment=lambda _r: bar.update(1))
@@ -152,7 +146,7 @@ def report_cmd(trial: str, out: str, run: str | None, segments: tuple[str, ...],
     t = open_trial(trial)
     r = open_trial(run) if run else None
     info = write_report(t, dest, run=r, segments=list(segments), auto=auto,
-                        channels=_channels(channels), input=input_, output=output,
+                        channels=comma_list(channels), input=input_, output=output,
                         psd_seconds=psd_seconds)
     if as_json:
         emit_json({"schema": "trialkit.report/1", **info})
