@@ -408,6 +408,24 @@ def test_cli_attitude_text_and_json(tmp_path) -> None:
     assert abs(d["pitch_std_deg"] - 3 / math.sqrt(2)) < 0.2
 
 
+def test_cli_finds_the_only_imu_stream_and_names_several(tmp_path) -> None:
+    _raw_imu_trial(tmp_path / "tr")
+    runner = CliRunner()
+    res = runner.invoke(main, ["attitude", str(tmp_path / "tr"), "--json"])
+    assert res.exit_code == 0, res.output
+    d = json.loads(res.stdout)
+    assert d["imu"] == "glider/RAW_IMU" and d["samples"] == 6000
+    assert any("only IMU stream" in n for n in d["notes"])
+    tr = open_trial(tmp_path / "tr")
+    cols = {c: tr.stream("glider/RAW_IMU")[c].to_numpy() for c in tr.info("glider/RAW_IMU")["columns"]}
+    with TrialWriter(tmp_path / "two2") as w:
+        w.write_stream("glider/RAW_IMU", cols, tr.units("glider/RAW_IMU"))
+        w.write_stream("glider/SCALED_IMU2", cols, tr.units("glider/RAW_IMU"))
+    res = runner.invoke(main, ["attitude", str(tmp_path / "two2")])
+    assert res.exit_code == 1 and len(res.stderr.strip().splitlines()) == 1
+    assert "2 IMU streams (glider/RAW_IMU, glider/SCALED_IMU2)" in res.stderr and "--imu" in res.stderr
+
+
 def test_cli_bad_input_one_line(tmp_path) -> None:
     _raw_imu_trial(tmp_path / "tr", accel_unit="m/s^2")  # mG values labelled m/s²
     runner = CliRunner()

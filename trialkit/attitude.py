@@ -184,6 +184,8 @@ class AttitudeResult:
         The parameters used (``gravity`` and ``gap`` resolved).
     report
         Counts and warnings.
+    imu_stream
+        The trial stream it was estimated from (:func:`attitude_from_trial`; empty for arrays).
     """
 
     t: npt.NDArray[np.float64]
@@ -196,6 +198,7 @@ class AttitudeResult:
     params: AttitudeParams
     report: AttitudeReport
     filtered: tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]] | None = None
+    imu_stream: str = ""
 
     @property
     def state(self) -> npt.NDArray[np.float64]:
@@ -1059,9 +1062,22 @@ def _si_channels(
     return out
 
 
+def imu_streams(trial: Any) -> list[str]:
+    """The trial's streams whose columns hold a gyro and an accelerometer triple that
+    :func:`channel_map` recognises (MAVLink RAW_IMU/SCALED_IMU*, DataFlash IMU, ROS Imu, sim IMU)."""
+    out = []
+    for key in trial.streams:
+        try:
+            channel_map(list(trial.info(key)["columns"]), stream=key)
+        except InputError:
+            continue
+        out.append(key)
+    return out
+
+
 def attitude_from_trial(
     trial: Any,
-    imu_stream: str,
+    imu_stream: str | None,
     *,
     gyro: Sequence[str] | None = None,
     accel: Sequence[str] | None = None,
@@ -1082,7 +1098,8 @@ def attitude_from_trial(
     trial
         An opened :class:`trialkit.store.Trial` (or a path to one).
     imu_stream
-        Stream key (``glider/RAW_IMU``, ``log/IMU``, ``towed/towed/imu``, ``sim/imu``, ``mycsv``).
+        Stream key (``glider/RAW_IMU``, ``log/IMU``, ``towed/towed/imu``, ``sim/imu``, ``mycsv``);
+        ``None``: the trial's one IMU stream (:func:`imu_streams`), an error naming them if several.
     gyro, accel
         Column names of the three gyro and accelerometer axes; default: see :func:`channel_map`.
     frame
@@ -1108,6 +1125,15 @@ def attitude_from_trial(
     from .store import Trial, open_trial
 
     tr: Trial = trial if isinstance(trial, Trial) else open_trial(trial)
+    auto_picked = imu_stream is None
+    if imu_stream is None:
+        found = imu_streams(tr)
+        if len(found) != 1:
+            raise InputError(tr.path, "--imu", (
+                f"the trial has {len(found)} IMU streams ({', '.join(found)}); name one with --imu"
+                if found else "no stream with gyro and accelerometer channels; name one with --imu "
+                "(and --gyro/--accel)"))
+        imu_stream = found[0]
     info = tr.info(imu_stream)
     cols = list(info["columns"])
     cmap = channel_map(cols, gyro, accel, frame, stream=imu_stream)
@@ -1136,7 +1162,9 @@ def attitude_from_trial(
         if where == "accel":
             where = "channels " + ",".join(cmap.accel)
         raise InputError(imu_stream, where, e.expected) from None
+    res.imu_stream = imu_stream
     res.report.notes[:0] = [
+        f"IMU stream {imu_stream}" + (" (the trial's only IMU stream)" if auto_picked else ""),
         f"channels: gyro {','.join(cmap.gyro)} [{units.get(cmap.gyro[0], '') or 'rad/s'}"
         f"], accel {','.join(cmap.accel)} [{units.get(cmap.accel[0], '') or 'm/s^2'}]"
         f" ({cmap.kind}), frame {cmap.frame}"

@@ -35,7 +35,8 @@ def _span(value: str | None) -> tuple[float, float] | None:
 
 @click.command("attitude")
 @click.argument("trial", type=click.Path())
-@click.option("--imu", "imu", required=True, help="IMU stream key (e.g. glider/RAW_IMU, log/IMU).")
+@click.option("--imu", "imu", help="IMU stream key (e.g. glider/RAW_IMU, log/IMU) [default: the trial's "
+              "only IMU stream].")
 @click.option(
     "--engine",
     type=click.Choice(["fast", "filterpy"]),
@@ -93,7 +94,7 @@ def _span(value: str | None) -> tuple[float, float] | None:
 @friendly
 def attitude_cmd(
     trial: str,
-    imu: str,
+    imu: str | None,
     engine: str,
     smooth: bool,
     gyro: str | None,
@@ -172,7 +173,7 @@ def attitude_cmd(
             {
                 "schema": "trialkit.attitude/1",
                 "trial": trial,
-                "imu": imu,
+                "imu": res.imu_stream,
                 "output": "derived/attitude",
                 **s,
                 "params": res.params.to_dict(),
