@@ -59,7 +59,8 @@ def ingest(
         for p, n, r in zip(paths, names, readers, strict=True):
             if not p.is_file():
                 raise InputError(p, None, "no such file")
-            sink = w.source(n, p, r.name)
+            # a reader that hashes the bytes it reads spares the writer a second pass over the file
+            sink = w.source(n, p, r.name, hashed_by_reader=getattr(r, "hashes_input", False))
             r.read(p, sink, **options)
         w.add_processing("ingest", inputs=[str(p) for p in paths], options=options)
     return open_trial(out)

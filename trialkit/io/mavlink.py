@@ -64,6 +64,7 @@ from __future__ import annotations
 
 import collections
 import contextlib
+import hashlib
 import importlib
 import mmap
 import queue
@@ -91,6 +92,9 @@ MAX_RECORD = TS_BYTES + 10 + 255 + 2 + 13
 """Longest possible record [bytes]: timestamp + MAVLink 2 header + payload + CRC + signature."""
 DEFAULT_BLOCK = 16 << 20
 """Default window of the file processed at a time [bytes]."""
+HASH_BYTES = 1 << 18
+"""Stretch of the file scanned between two sha256 updates [bytes], when the reader hashes the
+input (small enough to be hashed from the CPU's L2 cache right after the scan has read it)."""
 
 # Frame status codes (shared by the kernels and the ledger).
 OK = 0
@@ -493,7 +497,8 @@ def _gather(buf: np.ndarray, rec_off: np.ndarray, rec_id: np.ndarray, kind: np.n
             slot_of_id: np.ndarray, row_size: np.ndarray, first: np.ndarray, run_lo: np.ndarray,
             r_off: np.ndarray, r_w: np.ndarray, r_k: np.ndarray, r_dst: np.ndarray,
             r_stride: np.ndarray, out_buf: np.ndarray, usec: np.ndarray, t: np.ndarray,
-            sysid: np.ndarray, compid: np.ndarray, seq: np.ndarray) -> None:  # pragma: no cover
+            sysid: np.ndarray, compid: np.ndarray, seq: np.ndarray,
+            keep_usec: bool) -> None:  # pragma: no cover
     """Pass 2: scatter each intact record's payload straight into its type's output columns.
 
     Run ``r`` of a slot is ``r_k[r]`` columns of ``r_w[r]`` bytes each, back to back in the payload
@@ -501,7 +506,8 @@ def _gather(buf: np.ndarray, rec_off: np.ndarray, rec_id: np.ndarray, kind: np.n
     ``out_buf[r_dst[r] + j * r_stride[r] + row * r_w[r]]`` (64-byte aligned columns). Bytes past a
     truncated MAVLink 2 payload are written as zeros (MAVLink 2's zero-padding), so every byte of
     every column is written and ``out_buf`` may be reused uninitialised. The tlog timestamp goes
-    to ``usec`` and ``t`` (``usec * 1e-6``, as pymavlink computes it), the header to its arrays.
+    to ``usec`` (unless ``keep_usec`` is false: then ``usec`` is not touched) and ``t``
+    (``usec * 1e-6``, as pymavlink computes it), the header to its arrays.
     """
     # All index arithmetic is unsigned (the int arrays are uint64; literals are wrapped): numba
     # then skips its negative-index wraparound on every access, which halves the kernel's time.
@@ -522,7 +528,8 @@ def _gather(buf: np.ndarray, rec_off: np.ndarray, rec_id: np.ndarray, kind: np.n
         u = np.uint64(0)
         for b in range(8):
             u = (u << u8) | np.uint64(buf[p + np.uint64(b)])
-        usec[out] = u
+        if keep_usec:
+            usec[out] = u
         t[out] = np.float64(u) * 1e-6
         m = p + u8
         ln = np.uint64(buf[m + one])
@@ -607,7 +614,8 @@ def _text_column(a: np.ndarray) -> np.ndarray:
 
 def decode_blocks(path: str | Path, dialect: str = "ardupilotmega", *,
                   block_bytes: int = DEFAULT_BLOCK,
-                  _pool: _BufferPool | None = None) -> Iterator[tuple[Any, ...]]:
+                  _pool: _BufferPool | None = None, _sha256: Any = None,
+                  _usec: bool = True) -> Iterator[tuple[Any, ...]]:
     """Decode a ``.tlog`` window by window (a generator; bounded memory).
 
     Yields ``("rows", spec, columns, t)`` with ``columns`` holding ``usec`` (uint64 [µs]),
@@ -619,6 +627,10 @@ def decode_blocks(path: str | Path, dialect: str = "ardupilotmega", *,
     ``_pool`` (internal, the reader's): take each window's column buffers from this pool and yield
     ``("release", buffers)`` after the window's rows; the consumer gives them back with
     ``_pool.give`` once it is done with those rows (then no fresh pages are faulted in per window).
+    ``_sha256`` (internal, the reader's): a ``hashlib`` hash object fed every byte of the file, in
+    order, each stretch right after the scan has read it (while it is still in the CPU cache: the
+    file is neither read a second time nor hashed from main memory). ``_usec=False``: ``columns``
+    has no ``usec`` (the reader only needs ``t``; its buffer is then never written).
     """
     d = load_dialect(dialect)
     block_bytes = max(int(block_bytes), 4 * MAX_RECORD)
@@ -626,6 +638,8 @@ def decode_blocks(path: str | Path, dialect: str = "ardupilotmega", *,
     rec_off = _anon(cap, np.int64)
     rec_id = _anon(cap, np.int64)
     rec_kind = _anon(cap, np.int8)
+    # ledger counts per (msgid, kind), reused by every window (only the touched cells are reset)
+    cnt = np.zeros((d.crc_table.shape[0], 8), dtype=np.int64)
     with open(path, "rb") as f:
         n = f.seek(0, 2)
         if n == 0:
@@ -638,11 +652,22 @@ def decode_blocks(path: str | Path, dialect: str = "ardupilotmega", *,
         released = 0
         accepted = 0
         page = mmap.PAGESIZE
+        hashed = 0
         while p < n:
             stop = min(n, p + block_bytes)
             skipped = np.zeros(2, dtype=np.int64)
-            p, k = _scan(buf, n, p, stop, d.crc_table, rec_off, rec_id, rec_kind, skipped)
-            yield from _emit_window(d, buf, rec_off[:k], rec_id[:k], rec_kind[:k], _pool)
+            if _sha256 is None:
+                p, k = _scan(buf, n, p, stop, d.crc_table, rec_off, rec_id, rec_kind, skipped)
+            else:  # the same scan, in stretches of HASH_BYTES, each hashed as soon as it is read
+                k = 0
+                while p < stop and k < cap:
+                    p, kk = _scan(buf, n, p, min(stop, p + HASH_BYTES), d.crc_table, rec_off[k:],
+                                  rec_id[k:], rec_kind[k:], skipped)
+                    k += kk
+                    _sha256.update(buf[hashed:p])
+                    hashed = p
+            yield from _emit_window(d, buf, rec_off[:k], rec_id[:k], rec_kind[:k], _pool, cnt,
+                                    _usec)
             accepted += int(np.count_nonzero(rec_kind[:k] == OK))
             if skipped[0]:
                 yield ("skipped", "garbage", int(skipped[0]))
@@ -654,6 +679,8 @@ def decode_blocks(path: str | Path, dialect: str = "ardupilotmega", *,
                 with contextlib.suppress(OSError):
                     mm.madvise(mmap.MADV_DONTNEED, released, upto - released)
                 released = upto
+        if _sha256 is not None and hashed < n:
+            _sha256.update(buf[hashed:n])
         yield ("end", accepted, n)
     finally:
         buf = None
@@ -698,18 +725,22 @@ class _BufferPool:
 
 
 def _emit_window(d: Dialect, buf: np.ndarray, off: np.ndarray, ids: np.ndarray,
-                 kind: np.ndarray, pool: _BufferPool | None = None) -> Iterator[tuple[Any, ...]]:
+                 kind: np.ndarray, pool: _BufferPool | None, cnt: np.ndarray,
+                 keep_usec: bool = True) -> Iterator[tuple[Any, ...]]:
+    """One window's items (see :func:`decode_blocks`). ``cnt``: an all-zero (msgid, kind) count
+    table, left all-zero again."""
     if off.shape[0] == 0:
         return
     # ledger: seen / kept / dropped per (msgid, kind)
     top = d.crc_table.shape[0]
-    cnt = np.zeros((top, 8), dtype=np.int64)
     keys = np.empty(off.shape[0], dtype=np.int64)
     nk = _count(ids, kind, cnt, keys)
     keys = keys[:nk]
     far = keys < 0
     near = np.sort(keys[~far])
-    pairs = [(x >> 3, x & 7, int(cnt[x >> 3, x & 7])) for x in near.tolist()]
+    counts_ok = cnt[near >> 3, near & 7]
+    cnt[near >> 3, near & 7] = 0
+    pairs = [(x >> 3, x & 7, int(c)) for x, c in zip(near.tolist(), counts_ok.tolist(), strict=True)]
     if far.any():
         uk, uc = np.unique(-1 - keys[far], return_counts=True)
         pairs += [(x >> 3, x & 7, int(c)) for x, c in zip(uk.tolist(), uc.tolist(), strict=True)]
@@ -727,10 +758,11 @@ def _emit_window(d: Dialect, buf: np.ndarray, off: np.ndarray, ids: np.ndarray,
     for name, (seen, kept, dropped) in led.items():
         yield ("ledger", name, seen, kept, dropped)
     # scatter the intact frames of known types into per-type columns
-    present = np.array([x >> 3 for x in near.tolist() if x & 7 == OK], dtype=np.int64)
+    ok = (near & 7) == OK
+    present = near[ok] >> 3
     if present.shape[0] == 0:
         return
-    counts = cnt[present, OK]
+    counts = counts_ok[ok]
     nslot = present.shape[0]
     slot_of_id = np.zeros(top, dtype=np.int64)
     slot_of_id[present] = np.arange(nslot)
@@ -756,24 +788,25 @@ def _emit_window(d: Dialect, buf: np.ndarray, off: np.ndarray, ids: np.ndarray,
     m = int(counts.sum())
     held = (pool or _BufferPool(anon=False)).take(pos, m)  # one-off buffers: numpy's allocator
     out_buf = held[0][:max(pos, 64)]
-    usec = held[1][:m]
-    t = held[1][m:2 * m].view(np.float64)
+    # t first when usec is not kept: then only m × 8 bytes of the buffer are ever written
+    usec = held[1][:m] if keep_usec else held[1][m:2 * m]
+    t = (held[1][m:2 * m] if keep_usec else held[1][:m]).view(np.float64)
     sysid = held[2][:m]
     compid = held[2][m:2 * m]
     seq = held[2][2 * m:3 * m]
     _gather(buf, off, ids, kind, slot_of_id, row_size.astype(np.uint64),
             first.astype(np.uint64), run_lo,
             ra[:, 0].copy(), ra[:, 1].copy(), ra[:, 2].copy(), ra[:, 3].copy(), ra[:, 4].copy(),
-            out_buf, usec, t, sysid, compid, seq)
+            out_buf, usec, t, sysid, compid, seq, keep_usec)
     for s, spec in enumerate(specs):
         c = int(counts[s])
         f0 = int(first[s])
-        cols: dict[str, np.ndarray] = {
-            "usec": usec[f0:f0 + c],
+        cols: dict[str, np.ndarray] = {"usec": usec[f0:f0 + c]} if keep_usec else {}
+        cols.update({
             spec.header["sysid"]: sysid[f0:f0 + c],
             spec.header["compid"]: compid[f0:f0 + c],
             spec.header["seq"]: seq[f0:f0 + c],
-        }
+        })
         for col, (_o, w, dt), d0 in zip(spec.columns, spec.layout, dst[s], strict=True):
             v = out_buf[d0:d0 + c * w].view(dt)
             cols[col.name] = _text_column(v) if col.text else v
@@ -858,6 +891,8 @@ class MavlinkReader:
     aliases: ClassVar[tuple[str, ...]] = ("tlog",)
     suffixes: ClassVar[tuple[str, ...]] = (".tlog",)
     description: ClassVar[str] = "MAVLink telemetry log (.tlog: µs timestamp + MAVLink 1/2 frame)"
+    hashes_input: ClassVar[bool] = True
+    """The reader computes the input's sha256 itself, while decoding (``SourceSink.set_sha256``)."""
 
     def sniff(self, head: bytes, path: Path) -> tuple[bool, str]:
         return sniff_tlog(head)
@@ -869,9 +904,12 @@ class MavlinkReader:
         sink.time_base = "utc"
         accepted = 0
         nbytes = 0
-        # decode (compiled, GIL released) in a worker thread while this one writes Parquet
+        # decode (compiled, GIL released) in a worker thread while this one writes Parquet; the
+        # worker also hashes the bytes as it scans them, if the sink asks the reader for the sha256
         pool = _BufferPool()
-        items = decode_blocks(path, dialect, block_bytes=block, _pool=pool)
+        sha = hashlib.sha256() if getattr(sink, "wants_sha256", False) else None
+        items = decode_blocks(path, dialect, block_bytes=block, _pool=pool, _sha256=sha,
+                              _usec=False)
         for item in _pipelined(_tables(items)):
             tag = item[0]
             if tag == "release":  # the window's rows are written (Parquet copied them)
@@ -887,6 +925,8 @@ class MavlinkReader:
         if nbytes == 0:
             raise InputError(path, "offset 0",
                              "a MAVLink telemetry log; the file is empty (0 bytes)")
+        if sha is not None:
+            sink.set_sha256(sha.hexdigest(), nbytes)
         if accepted == 0:
             raise InputError(path, "offset 0",
                              "a MAVLink telemetry log (8-byte big-endian µs timestamp, then a "
@@ -902,7 +942,7 @@ def _tables(items: Iterator[tuple[Any, ...]]) -> Iterator[tuple[Any, ...]]:
     for item in items:
         if item[0] == "rows":
             cols = dict(item[2])
-            usec = cols.pop("usec")
+            usec = cols.pop("usec", None)
             t = item[3] if len(item) > 3 else usec.astype(np.float64) * 1e-6
             yield ("rows", item[1], {"t": t, **cols})
         else:
