@@ -372,7 +372,7 @@ def test_attitude_from_trial_writes_derived(tmp_path) -> None:
     m = df["t"].to_numpy() > 30
     assert rms_deg(df["pitch"].to_numpy()[m] - truth[1][m]) < 0.1
     assert tr.manifest["processing"][-1]["step"] == "attitude"
-    assert "MAVLink" in r.report.notes[0]
+    assert r.report.notes[0] == "IMU stream glider/RAW_IMU" and "MAVLink" in r.report.notes[1]
 
 
 def test_multi_instance_picks_first_and_says_so(tmp_path) -> None:
