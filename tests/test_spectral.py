@@ -232,3 +232,19 @@ def test_peak_range_one_clear_peak_and_two_competing():
     assert spectral.peak_range(short.f, short.pxx, short.dof).regions == 2
     with pytest.raises(SpectrumError, match="confidence"):
         spectral.peak_range(p.f, p.pxx, p.dof, confidence=1.0)
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), dof=st.floats(2.0, 200.0), n=st.integers(8, 300),
+       conf=st.floats(0.5, 0.98))
+def test_peak_range_properties(seed, dof, n, conf):
+    """The range always holds the highest bin and the interpolated peak, and a higher confidence
+    never narrows it."""
+    rng = np.random.default_rng(seed)
+    f = np.arange(n) * 0.01
+    p = rng.chisquare(dof, n) / dof * np.exp(-((f - rng.uniform(0, f[-1])) / 0.3) ** 2)
+    pr = spectral.peak_range(f, p, dof, confidence=conf)
+    k = 1 + int(np.argmax(p[1:]))
+    assert pr.regions >= 1 and pr.f_lo <= f[k] <= pr.f_hi and pr.f_lo <= pr.f_peak <= pr.f_hi
+    wider = spectral.peak_range(f, p, dof, confidence=min(0.999, conf + 0.01))
+    assert wider.f_lo <= pr.f_lo and wider.f_hi >= pr.f_hi
