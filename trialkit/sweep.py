@@ -42,6 +42,49 @@ OBJECTIVES: dict[str, str] = {
 """The Pareto objectives and their sense."""
 
 
+def _num(s: str) -> Any:
+    """``"8"`` → 8, ``"0.5"`` → 0.5, anything else stays a string."""
+    s = s.strip()
+    try:
+        return int(s)
+    except ValueError:
+        pass
+    try:
+        return float(s)
+    except ValueError:
+        return s
+
+
+def _split_vary(spec: str, *, step_required: bool) -> tuple[str, tuple[Any, Any, Any] | None, list[Any]]:
+    """``key=a:b[:step]`` → ``(key, (a, b, step or None), [])``; ``key=v1,v2`` → ``(key, None, values)``."""
+    key, sep, rhs = spec.partition("=")
+    if not sep or not key.strip() or not rhs.strip():
+        raise InputError(None, f"--vary {spec!r}", "expected KEY=START:STOP:STEP or KEY=V1,V2,...")
+    key = key.strip()
+    if ":" not in rhs:
+        return key, None, [_num(v) for v in rhs.split(",") if v.strip()]
+    parts = rhs.split(":")
+    if len(parts) != 3 and (step_required or len(parts) != 2):
+        raise InputError(None, f"--vary {spec!r}",
+                         "a range is START:STOP:STEP" if step_required else "a range is START:STOP[:STEP]")
+    a, b, *rest = (_num(p) for p in parts)
+    step = rest[0] if rest else None
+    if not all(isinstance(v, int | float) for v in (a, b, *rest)) or (step is not None and step <= 0):
+        raise InputError(None, f"--vary {spec!r}", "START, STOP and STEP are numbers, STEP > 0")
+    if b < a:
+        raise InputError(None, f"--vary {spec!r}", f"bounds reversed: expected START ≤ STOP, got {a} > {b}")
+    return key, (a, b, step), []
+
+
+def _range_values(a: float, b: float, step: float) -> list[Any]:
+    """The inclusive grid ``a, a + step, ... ≤ b`` (integers when all three are integers)."""
+    n = int(np.floor((b - a) / step + 1e-9)) + 1
+    vals = [a + i * step for i in range(n)]
+    if all(isinstance(v, int) for v in (a, b, step)):
+        return [int(v) for v in vals]
+    return [round(float(v), 12) for v in vals]
+
+
 def parse_vary(spec: str) -> tuple[str, list[Any]]:
     """Parse ``key=a:b:step`` (inclusive range) or ``key=v1,v2,...`` into ``(key, values)``.
 
@@ -50,37 +93,10 @@ def parse_vary(spec: str) -> tuple[str, list[Any]]:
     >>> parse_vary("tow.speed=0.3,0.5")
     ('tow.speed', [0.3, 0.5])
     """
-    key, sep, rhs = spec.partition("=")
-    if not sep or not key.strip() or not rhs.strip():
-        raise InputError(None, f"--vary {spec!r}", "expected KEY=START:STOP:STEP or KEY=V1,V2,...")
-    key = key.strip()
-
-    def num(s: str) -> Any:
-        s = s.strip()
-        try:
-            return int(s)
-        except ValueError:
-            pass
-        try:
-            return float(s)
-        except ValueError:
-            return s
-
-    if ":" in rhs:
-        parts = rhs.split(":")
-        if len(parts) != 3:
-            raise InputError(None, f"--vary {spec!r}", "a range is START:STOP:STEP")
-        a, b, step = (num(p) for p in parts)
-        if not all(isinstance(v, int | float) for v in (a, b, step)) or step <= 0 or b < a:
-            raise InputError(None, f"--vary {spec!r}", "START ≤ STOP and STEP > 0, all numbers")
-        n = int(np.floor((b - a) / step + 1e-9)) + 1
-        vals = [a + i * step for i in range(n)]
-        if all(isinstance(v, int) for v in (a, b, step)):
-            vals = [int(v) for v in vals]
-        else:
-            vals = [round(float(v), 12) for v in vals]
-        return key, vals
-    return key, [num(v) for v in rhs.split(",") if v.strip()]
+    key, rng, values = _split_vary(spec, step_required=True)
+    if rng is None:
+        return key, values
+    return key, _range_values(*rng)
 
 
 def grid(varies: Sequence[tuple[str, Sequence[Any]]]) -> list[dict[str, Any]]:
@@ -117,20 +133,357 @@ def pareto_mask(values: np.ndarray, senses: Sequence[str]) -> np.ndarray:
     return mask
 
 
+def crowding_distance(values: np.ndarray) -> np.ndarray:
+    """NSGA-II crowding distance of each row of ``values`` (n, k), all objectives minimised.
+
+    The sum over objectives of the gap between a point's two neighbours along that objective, divided by
+    the objective's span; the extreme points of every objective get ``inf`` (so they are kept first).
+    """
+    v = np.asarray(values, dtype=float)
+    n, k = v.shape
+    d = np.zeros(n)
+    if n <= 2:
+        return np.full(n, np.inf)
+    for j in range(k):
+        o = np.argsort(v[:, j], kind="stable")
+        span = v[o[-1], j] - v[o[0], j]
+        d[o[0]] = d[o[-1]] = np.inf
+        if span > 0:
+            d[o[1:-1]] += (v[o[2:], j] - v[o[:-2], j]) / span
+    return d
+
+
+@dataclass(frozen=True)
+class Dimension:
+    """One configuration key of a search space: a continuous interval, an ordered grid, or categories.
+
+    Attributes
+    ----------
+    key
+        The configuration key, e.g. ``"wave_section.length"``.
+    low, high
+        Bounds, in the key's own unit (for categories: 0 and the number of values − 1).
+    levels
+        The values a discrete key may take: the grid ``START:STOP:STEP`` (integers ``START:STOP``
+        count in steps of 1), or the listed values of a categorical key; empty when continuous.
+    categorical
+        True for listed values (unordered: a perturbation jumps to another value, never "nearby").
+    """
+
+    key: str
+    low: float
+    high: float
+    levels: tuple[Any, ...] = ()
+    categorical: bool = False
+
+    @property
+    def continuous(self) -> bool:
+        """True for a float interval without a step."""
+        return not self.levels
+
+    def decode(self, u: float) -> Any:
+        """The key's value at unit coordinate ``u`` ∈ [0, 1] (a discrete key: equal-width bins)."""
+        u = min(max(float(u), 0.0), 1.0)
+        if self.continuous:
+            return float(self.low + u * (self.high - self.low))
+        return self.levels[min(len(self.levels) - 1, int(u * len(self.levels)))]
+
+    def encode(self, value: Any) -> float:
+        """The unit coordinate of ``value`` (a discrete key: the centre of its bin)."""
+        if self.continuous:
+            return (float(value) - self.low) / (self.high - self.low)
+        return (self.levels.index(value) + 0.5) / len(self.levels)
+
+
+def search_dimension(spec: str) -> Dimension:
+    """Parse an ``--optimize`` ``--vary`` spec into a search :class:`Dimension`.
+
+    ``key=a:b`` with integer bounds is an integer key (every integer from a to b); with a float bound
+    it is the continuous interval [a, b]; ``key=a:b:step`` is the grid of :func:`parse_vary`, which the
+    search snaps to; ``key=v1,v2,...`` is categorical.
+
+    >>> search_dimension("wave_section.length=10.0:30").continuous
+    True
+    >>> search_dimension("wave_section.pairs_per_wave=4:16:2").levels
+    (4, 6, 8, 10, 12, 14, 16)
+    """
+    key, rng, values = _split_vary(spec, step_required=False)
+    if rng is None:
+        if len(set(values)) != len(values):
+            raise InputError(None, f"--vary {spec!r}", "each listed value at most once")
+        return Dimension(key, 0.0, float(len(values) - 1), tuple(values), categorical=True)
+    a, b, step = rng
+    if not b > a:
+        raise InputError(None, f"--vary {spec!r}", f"a search range needs START < STOP, got {a} and {b}")
+    if step is None and not (isinstance(a, int) and isinstance(b, int)):
+        return Dimension(key, float(a), float(b))
+    levels = tuple(_range_values(a, b, 1 if step is None else step))
+    return Dimension(key, levels[0], levels[-1], levels)
+
+
+@dataclass
+class SearchResult:
+    """Every point a search evaluated, in evaluation order.
+
+    Attributes
+    ----------
+    points
+        ``{key: value}`` per evaluated point.
+    objectives
+        (n, k) objective values as the objective function returned them.
+    rounds
+        0 for the initial design, r for the r-th round of perturbations.
+    generated_by
+        ``"sobol"`` (initial design, or a fresh Sobol point when perturbations kept landing on points
+        already evaluated) or ``"perturbation"``.
+    pareto
+        True for the non-dominated points.
+    """
+
+    points: list[dict[str, Any]]
+    objectives: np.ndarray
+    rounds: np.ndarray
+    generated_by: list[str]
+    pareto: np.ndarray
+
+
+class ParetoSearch:
+    """Batched multi-objective search for an expensive objective (ask/tell, any vector objective).
+
+    The method (simple and standard for a few dozen to a few hundred evaluations):
+
+    1. **Initial design**: a scrambled Sobol sequence (:class:`scipy.stats.qmc.Sobol`) over the unit
+       cube of the space, ``initial`` points (default: the power of two nearest above a quarter of the
+       budget, at least 4), mapped to each key's bounds, grid or categories.
+    2. **Rounds** of ``batch`` points (default: half the initial design) until the budget is spent, each
+       a Gaussian perturbation of a parent from the current non-dominated set — a batched (μ + λ)
+       evolution strategy with a Pareto archive, in the spirit of PAES (Knowles & Corne 1999). Parents
+       are chosen by binary tournament on NSGA-II crowding distance (Deb et al. 2002), so the sparse
+       parts and the ends of the front are refined first. The step size σ (in units of each key's range)
+       shrinks geometrically from ``sigma[0]`` in the first round to ``sigma[1]`` in the last; a
+       categorical key switches to another listed value with probability min(½, 2.5 σ).
+    3. Every point is snapped to its key's grid and evaluated at most once: a perturbation that lands on
+       a point already evaluated is retried with σ doubled (up to 8 times), then replaced by the next
+       new Sobol point; a finite space that has been evaluated completely ends the search early.
+
+    Everything random comes from ``seed``, so the same seed, space and budget ask for the same points.
+
+    Parameters
+    ----------
+    space
+        The searched keys.
+    senses
+        ``"min"`` or ``"max"`` per objective.
+    budget
+        Total number of evaluations (≥ 1).
+    seed
+        Seed of the Sobol scrambling and the perturbations.
+    initial, batch
+        Initial design size and points per round (defaults above).
+    sigma
+        First- and last-round perturbation scale, as fractions of each key's range.
+
+    Examples
+    --------
+    >>> space = [Dimension("x", 0.0, 2.0)]
+    >>> res = pareto_search(lambda pts: [[p["x"] ** 2, (p["x"] - 2) ** 2] for p in pts],
+    ...                     space, ["min", "min"], budget=16, seed=1)
+    >>> len(res.points), bool(res.pareto.any())
+    (16, True)
+    """
+
+    def __init__(
+        self,
+        space: Sequence[Dimension],
+        senses: Sequence[str],
+        budget: int,
+        *,
+        seed: int | None = 0,
+        initial: int | None = None,
+        batch: int | None = None,
+        sigma: tuple[float, float] = (0.2, 0.02),
+    ) -> None:
+        from scipy.stats import qmc
+
+        if not space:
+            raise InputError(None, "--vary", "at least one key to search")
+        if len({d.key for d in space}) != len(space):
+            raise InputError(None, "--vary", "each key at most once")
+        if not isinstance(budget, int | np.integer) or budget < 1:
+            raise InputError(None, "--budget", f"expected a positive number of cases, got {budget}")
+        if any(s not in ("min", "max") for s in senses) or not senses:
+            raise ValueError(f"senses: expected 'min' or 'max' per objective, got {list(senses)}")
+        self.space = list(space)
+        self.senses = list(senses)
+        self.budget = int(budget)
+        self.initial = min(self.budget, initial or max(4, 2 ** math.ceil(math.log2(max(self.budget / 4, 1)))))
+        self.batch = max(1, batch or max(2, self.initial // 2))
+        self.planned_rounds = math.ceil((self.budget - self.initial) / self.batch)
+        self.sigma = sigma
+        sobol_seed, step_seed = np.random.SeedSequence(seed).spawn(2)
+        self._sobol = qmc.Sobol(len(self.space), scramble=True, seed=np.random.default_rng(sobol_seed))
+        self._rng = np.random.default_rng(step_seed)
+        self._size = (math.prod(len(d.levels) for d in self.space)
+                      if all(d.levels for d in self.space) else math.inf)
+        self.points: list[dict[str, Any]] = []
+        self._u: list[np.ndarray] = []
+        self._seen: set[tuple[Any, ...]] = set()
+        self._objectives: list[np.ndarray] = []
+        self.rounds: list[int] = []
+        self.generated_by: list[str] = []
+        self._asked = 0
+        self.round = 0
+
+    # -- the two calls ----------------------------------------------------------------------------
+    def ask(self) -> list[dict[str, Any]]:
+        """The next batch of points to evaluate (empty when the budget or the space is spent)."""
+        if self._asked:
+            raise RuntimeError("tell() the objectives of the last batch before asking again")
+        n = min(self.budget - len(self.points), self.initial if self.round == 0 else self.batch)
+        if n <= 0 or len(self._seen) >= self._size:
+            return []
+        start = len(self.points)
+        if self.round == 0 or not self.pareto.any():
+            self._sobol_points(n)
+        else:
+            self._perturbed_points(n)
+        self._asked = len(self.points) - start
+        return self.points[start:]
+
+    def tell(self, objectives: Any) -> None:
+        """Record the objectives, (n, k), of the points the last :meth:`ask` returned, in order."""
+        f = np.asarray(objectives, dtype=float).reshape(self._asked, len(self.senses))
+        self._objectives.extend(f)
+        self._asked = 0
+        self.round += 1
+
+    # -- state ------------------------------------------------------------------------------------
+    @property
+    def objectives(self) -> np.ndarray:
+        """(n, k) objectives of the points told so far."""
+        return np.array(self._objectives, dtype=float).reshape(-1, len(self.senses))
+
+    @property
+    def pareto(self) -> np.ndarray:
+        """True for the told points no other told point dominates."""
+        f = self.objectives
+        return pareto_mask(f, self.senses) if len(f) else np.zeros(0, bool)
+
+    def result(self) -> SearchResult:
+        """The evaluated points, their objectives, round, origin and Pareto flag."""
+        n = len(self._objectives)
+        return SearchResult(points=self.points[:n], objectives=self.objectives,
+                            rounds=np.array(self.rounds[:n], dtype=int),
+                            generated_by=self.generated_by[:n], pareto=self.pareto)
+
+    # -- generators -------------------------------------------------------------------------------
+    def _add(self, u: np.ndarray, origin: str) -> bool:
+        point = {d.key: d.decode(x) for d, x in zip(self.space, u, strict=True)}
+        key = tuple(point.values())
+        if key in self._seen:
+            return False
+        self._seen.add(key)
+        self.points.append(point)
+        self._u.append(np.array([d.encode(point[d.key]) for d in self.space]))
+        self.rounds.append(self.round)
+        self.generated_by.append(origin)
+        return True
+
+    def _sobol_points(self, n: int) -> None:
+        import warnings
+
+        added, draws = 0, 0
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # Sobol' balance warnings for n not a power of two
+            while added < n and len(self._seen) < self._size and draws < 64 * (n + 16):
+                k = n - added
+                for u in self._sobol.random(k):
+                    if added < n and self._add(u, "sobol"):
+                        added += 1
+                draws += k
+
+    def _perturbed_points(self, n: int) -> None:
+        front = np.flatnonzero(self.pareto)
+        sign = np.array([-1.0 if s == "max" else 1.0 for s in self.senses])
+        crowd = crowding_distance(self.objectives[front] * sign)
+        r = self.round - 1
+        s0, s1 = self.sigma
+        sigma = s0 * (s1 / s0) ** (r / max(self.planned_rounds - 1, 1))
+        ordered = np.array([not d.categorical for d in self.space])
+        for _ in range(n):
+            if len(self._seen) >= self._size:
+                return
+            i, j = self._rng.integers(len(front), size=2)
+            parent = self._u[front[i if crowd[i] >= crowd[j] else j]]
+            for attempt in range(8):
+                s = sigma * 2.0 ** attempt
+                u = parent + s * self._rng.standard_normal(len(parent)) * ordered
+                u = np.mod(u, 2.0)
+                u = np.where(u > 1.0, 2.0 - u, u)  # reflected at the bounds
+                for k, d in enumerate(self.space):
+                    nl = len(d.levels)
+                    if d.categorical and nl > 1 and self._rng.random() < min(0.5, 2.5 * s):
+                        jump = int(self._rng.integers(1, nl))  # to any of the other values
+                        u[k] = ((min(nl - 1, int(parent[k] * nl)) + jump) % nl + 0.5) / nl
+                if self._add(u, "perturbation"):
+                    break
+            else:
+                self._sobol_points(1)
+
+
+def pareto_search(
+    evaluate: Callable[[list[dict[str, Any]]], Any],
+    space: Sequence[Dimension],
+    senses: Sequence[str],
+    budget: int,
+    **options: Any,
+) -> SearchResult:
+    """Run :class:`ParetoSearch` on a vector objective: ``evaluate(points)`` → (n, k) objectives.
+
+    ``evaluate`` gets each batch as a list of ``{key: value}`` points and returns one row of
+    objectives per point (NaN where a point has none: it is never on the front). ``options`` are
+    :class:`ParetoSearch`'s ``seed``, ``initial``, ``batch`` and ``sigma``.
+    """
+    search = ParetoSearch(space, senses, budget, **options)
+    while batch := search.ask():
+        search.tell(evaluate(batch))
+    return search.result()
+
+
 @dataclass
 class SweepResult:
-    """The sweep table (one row per case) and where it was written."""
+    """The sweep table (one row per case) and where it was written.
+
+    ``search`` describes an ``--optimize`` run (method, budget per group, seed, the searched space);
+    ``None`` for a grid.
+    """
 
     table: pd.DataFrame
     out: Path | None
     group_by: str | None
+    search: dict[str, Any] | None = None
+
+    @property
+    def mode(self) -> str:
+        """``"grid"`` or ``"optimize"``."""
+        return "grid" if self.search is None else "optimize"
+
+    def front_counts(self) -> list[tuple[Any, int, int]]:
+        """``(group value or None, cases, cases on the front)`` per group, in table order."""
+        t = self.table
+        if not self.group_by:
+            return [(None, len(t), int(t["pareto"].sum()))]
+        g = t.groupby(self.group_by, sort=False)["pareto"]
+        return [(k, int(v.size), int(v.sum())) for k, v in g]
 
     def to_json(self) -> dict[str, Any]:
         return {
             "schema": "trialkit.sweep/1",
+            "mode": self.mode,
             "out": str(self.out) if self.out else None,
             "group_by": self.group_by,
             "objectives": OBJECTIVES,
+            "search": self.search,
             "cases": json.loads(self.table.to_json(orient="records", double_precision=15)),
         }
 
@@ -164,8 +517,8 @@ def case_summary(config: str | Path, sets: Sequence[str]) -> dict[str, Any]:
     from . import spectral
     from .cli_sim import ATTENUATION_SEGMENT_S, run_metrics
 
+    cfg = _load_config(config, sets)
     try:
-        cfg = towsim.load_config(config, list(sets))
         res = towsim.simulate(cfg)
     except towsim.ConfigError as e:
         from .errors import ConfigError
@@ -208,9 +561,44 @@ def case_summary(config: str | Path, sets: Sequence[str]) -> dict[str, Any]:
     }
 
 
+def _load_config(config: str | Path, sets: Sequence[str]) -> Any:
+    """``towsim.load_config`` with its errors as trialkit's one-line :class:`ConfigError`."""
+    import towsim
+
+    try:
+        return towsim.load_config(config, list(sets))
+    except towsim.ConfigError as e:
+        from .errors import ConfigError
+
+        raise ConfigError(str(e)) from None
+
+
 def _case_worker(args: tuple[str, dict[str, Any]]) -> dict[str, Any]:
     config, opts = args
     return case_summary(config, opts["sets"])
+
+
+def _case_sets(base_sets: Sequence[str], case: Mapping[str, Any]) -> list[str]:
+    """The ``--set`` list of one case: the fixed overrides, then the case's own values."""
+    return [*base_sets, *(f"{k}={v}" for k, v in case.items())]
+
+
+def _evaluate(runner: Any, config: str | Path, base_sets: Sequence[str],
+              cases: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
+    """:func:`case_summary` of every case through ``runner`` (a :class:`trialkit.parallel.Runner`).
+
+    Every case's configuration is loaded first, in this process, so a bad key or an impossible layout
+    stops the sweep with one line before any simulation runs.
+    """
+    sets = [_case_sets(base_sets, c) for c in cases]
+    for s in sets:
+        _load_config(config, s)
+    return runner.map(_case_worker, [(str(config), {"sets": s}) for s in sets])
+
+
+DEFAULT_BUDGET = 40
+"""Default ``--optimize`` budget: cases per group (about a minute for one speed of the baseline's
+140 s runs on a 2-core machine, ≈ 1.1 s of wall time per case plus the pool's start)."""
 
 
 def sweep(
@@ -225,8 +613,11 @@ def sweep(
     workers: int | None = None,
     overwrite: bool = False,
     progress: Callable[[int], None] | None = None,
+    optimize: bool = False,
+    budget: int | None = None,
+    seed: int | None = None,
 ) -> SweepResult:
-    """Run the grid, compute each case's figures and the Pareto front; write table and plots.
+    """Run the grid (or, with ``optimize``, a multi-objective search), mark the Pareto front; write.
 
     Parameters
     ----------
@@ -234,40 +625,123 @@ def sweep(
         A simulator configuration (TOML path or bundled name, e.g. ``"baseline"``).
     varies
         ``--vary`` specs, e.g. ``["wave_section.pairs_per_wave=6:16:2", "tow.speed=0.3,1.0"]``.
+        With ``optimize`` a range ``START:STOP[:STEP]`` is a search interval (see
+        :func:`search_dimension`) and a list is categorical; the ``group_by`` key keeps its values.
     out
         Output folder: ``sweep.parquet``, ``sweep.csv``, ``pareto.png``.
     sets
         Fixed ``key=value`` overrides applied to every case.
     group_by
-        The key the Pareto front is computed per value of (``None``: one front over all cases).
+        The key the Pareto front is computed (and, with ``optimize``, searched) per value of
+        (``None``: one front over all cases).
     engine, scheduler, workers
         ``"local"`` processes (all cores) or ``"dask"`` on an existing cluster at ``scheduler``.
+    progress
+        Called with the number of cases done after each batch.
+    optimize
+        Search the space with :class:`ParetoSearch` instead of running the grid.
+    budget
+        ``optimize`` only: cases per group (default :data:`DEFAULT_BUDGET`).
+    seed
+        ``optimize`` only: the search's seed (default 0); the same seed gives the same cases.
     """
-    from .parallel import run_many
+    from .parallel import Runner
 
-    vs = [parse_vary(v) for v in varies]
-    if not vs:
+    if not varies:
         raise InputError(None, "--vary", "at least one KEY=VALUES")
-    cases = grid(vs)
+    if not optimize and (budget is not None or seed is not None):
+        raise InputError(None, "--budget/--seed", "only used with --optimize")
+    keys = [v.partition("=")[0].strip() for v in varies]
+    if optimize:
+        space, groups = _search_space(varies, group_by)
+        budget = DEFAULT_BUDGET if budget is None else budget
+        seed = 0 if seed is None else seed
+        searches = [ParetoSearch(space, list(OBJECTIVES.values()), budget, seed=seed) for _ in groups]
+    else:
+        cases = grid([parse_vary(v) for v in varies])
     if out is not None:
         outp = Path(out)
         if outp.exists() and not overwrite:
             raise InputError(outp, None, "already exists; pass --overwrite to replace it")
     base_sets = list(sets)
-    tasks = [(str(config), {"sets": base_sets + [f"{k}={v}" for k, v in c.items()]}) for c in cases]
-    rows = run_many(_case_worker, tasks, engine=engine, scheduler=scheduler, workers=workers)
-    table = pd.DataFrame([{**c, **r} for c, r in zip(cases, rows, strict=True)])
+    search = None
+    with Runner(engine, scheduler, workers) as runner:
+        if optimize:
+            table = _optimize(runner, config, base_sets, searches, groups, group_by, progress)
+            table = table[[*keys, *(c for c in table.columns if c not in keys)]]
+            search = {
+                "method": "scrambled Sobol initial design, then batched Pareto-archive perturbation "
+                          "(crowding-distance tournament, shrinking sigma)",
+                "budget_per_group": budget,
+                "seed": seed,
+                "space": [{"key": d.key, "low": d.low, "high": d.high, "levels": list(d.levels),
+                           "categorical": d.categorical} for d in space],
+            }
+        else:
+            rows = _evaluate(runner, config, base_sets, cases)
+            table = pd.DataFrame([{**c, **r} for c, r in zip(cases, rows, strict=True)])
+            if progress is not None:
+                progress(len(table))
     gb = group_by if group_by in table.columns else None
-    cols = list(OBJECTIVES)
     table["pareto"] = False
-    groups = table.groupby(gb).groups.values() if gb else [table.index]
-    for idx in groups:
-        sub = table.loc[idx, cols].to_numpy(dtype=float)
-        table.loc[idx, "pareto"] = pareto_mask(sub, [OBJECTIVES[c] for c in cols])
-    res = SweepResult(table=table, out=Path(out) if out is not None else None, group_by=gb)
+    for idx in (table.groupby(gb).groups.values() if gb else [table.index]):
+        table.loc[idx, "pareto"] = pareto_mask(table.loc[idx, list(OBJECTIVES)].to_numpy(dtype=float),
+                                               list(OBJECTIVES.values()))
+    res = SweepResult(table=table, out=Path(out) if out is not None else None, group_by=gb, search=search)
     if out is not None:
         _write(res, overwrite=overwrite)
     return res
+
+
+def _search_space(varies: Sequence[str], group_by: str | None) -> tuple[list[Dimension], list[Any]]:
+    """The searched dimensions and the grouping key's values (``[None]`` when it is not varied)."""
+    space, groups = [], [None]
+    dims = [search_dimension(spec) for spec in varies]
+    if len({d.key for d in dims}) != len(dims):
+        raise InputError(None, "--vary", "each key at most once")
+    for spec, d in zip(varies, dims, strict=True):
+        if d.key == group_by:
+            if d.continuous:
+                raise InputError(None, f"--vary {spec!r}", f"the grouping key {group_by} is not searched "
+                                 "(a front per value): give its values as V1,V2,... or START:STOP:STEP")
+            groups = list(d.levels)
+        else:
+            space.append(d)
+    if not space:
+        raise InputError(None, "--optimize", f"nothing to search besides the grouping key {group_by}")
+    if all(d.categorical for d in space):
+        raise InputError(None, "--optimize", "needs at least one numeric range KEY=START:STOP[:STEP] to "
+                         "search; listed values alone are a grid (drop --optimize)")
+    return space, groups
+
+
+def _optimize(runner: Any, config: str | Path, base_sets: Sequence[str], searches: Sequence[ParetoSearch],
+              groups: Sequence[Any], group_by: str | None,
+              progress: Callable[[int], None] | None) -> pd.DataFrame:
+    """One :class:`ParetoSearch` per group, run in lockstep: each round's cases of every group are one
+    batch through ``runner``, so the workers stay busy. Returns the table of every evaluated case."""
+    rows: list[dict[str, Any]] = []
+    while True:
+        asked = [(g, s, s.ask()) for g, s in zip(groups, searches, strict=True)]
+        cases = [{**({group_by: g} if g is not None and group_by else {}), **p}
+                 for g, _, pts in asked for p in pts]
+        if not cases:
+            break
+        results = iter(_evaluate(runner, config, base_sets, cases))
+        for g, s, pts in asked:
+            start = len(s.objectives)
+            got = [next(results) for _ in pts]
+            s.tell([[r[c] for c in OBJECTIVES] for r in got])
+            for k, (p, r) in enumerate(zip(pts, got, strict=True)):
+                rows.append({**({group_by: g} if g is not None and group_by else {}), **p, **r,
+                             "round": s.rounds[start + k], "generated_by": s.generated_by[start + k]})
+        if progress is not None:
+            progress(len(rows))
+    table = pd.DataFrame(rows)
+    if group_by in table.columns:  # group by group, each in evaluation order
+        order = {g: i for i, g in enumerate(groups)}
+        table = table.sort_values(group_by, key=lambda c: c.map(order), kind="stable").reset_index(drop=True)
+    return table
 
 
 def _write(res: SweepResult, *, overwrite: bool) -> None:
