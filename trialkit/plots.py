@@ -21,21 +21,13 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from . import spectral
+from .units import display_scale
 
 FloatArray = npt.NDArray[np.float64]
 SHADES = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2",
           "#7f7f7f", "#bcbd22", "#17becf"]
 MAX_POINTS = 4000
 """Points per line after decimation (2 per bucket)."""
-
-
-def display_scale(unit: str) -> tuple[float, str]:
-    """Factor and label to draw a channel: radians in degrees, others as given."""
-    if unit == "rad":
-        return 180.0 / math.pi, "°"
-    if unit == "rad/s":
-        return 180.0 / math.pi, "°/s"
-    return 1.0, unit
 
 
 def decimate_minmax(t: FloatArray, x: FloatArray, max_points: int = MAX_POINTS

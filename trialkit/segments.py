@@ -269,15 +269,6 @@ class SegmentResult:
         return d
 
 
-def _display(unit: str) -> tuple[float, str]:
-    """Display factor and unit: radians shown in degrees, everything else as stored in SI."""
-    if unit == "rad":
-        return 180.0 / math.pi, "°"
-    if unit == "rad/s":
-        return 180.0 / math.pi, "°/s"
-    return 1.0, unit
-
-
 def _short(address: str) -> str:
     return address.rpartition(":")[2]
 
@@ -346,7 +337,7 @@ class SegmentTable:
         cols = ["segment", "characteristic frequency (Hz)"]
         for c in self.channels:
             unit = self._unit(c)
-            _, du = _display(unit)
+            _, du = units.display_scale(unit)
             cols += [f"mean {c} ({du})", f"variance {c} ({du}²)" if du else f"variance {c}"]
         return cols
 
@@ -367,8 +358,8 @@ class SegmentTable:
             if self._is_table8():
                 p = s.channels.get(self.channels[0])
                 r = s.channels.get(self.channels[1])
-                fp, _ = _display(p.unit) if p else (1.0, "")
-                fr, _ = _display(r.unit) if r else (1.0, "")
+                fp, _ = units.display_scale(p.unit) if p else (1.0, "")
+                fr, _ = units.display_scale(r.unit) if r else (1.0, "")
                 row += [p.mean * fp if p else None, p.variance * fp**2 if p else None,
                         r.variance * fr**2 if r else None]
             else:
@@ -377,7 +368,7 @@ class SegmentTable:
                     if cs is None:
                         row += [None, None]
                         continue
-                    f, _ = _display(cs.unit)
+                    f, _ = units.display_scale(cs.unit)
                     row += [cs.mean * f, cs.variance * f * f]
             out.append(row)
         return out

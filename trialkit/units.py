@@ -280,3 +280,13 @@ def split_header(header: str) -> tuple[str, str]:
     if not m:
         return header.strip(), ""
     return m.group("name"), normalise(m.group("unit"))
+
+
+def display_scale(unit: str) -> tuple[float, str]:
+    """Factor and label to show an SI value in tables and plots: radians in degrees (``rad`` → °,
+    ``rad/s`` → °/s), every other unit as given (factor 1)."""
+    if unit == "rad":
+        return 180.0 / math.pi, "°"
+    if unit == "rad/s":
+        return 180.0 / math.pi, "°/s"
+    return 1.0, unit
