@@ -306,6 +306,37 @@ def choose_dt(cfg: Config, chain: Chain, st_tension: np.ndarray, speed: float,
 # ------------------------------------------------------------------------------------------------
 # the run
 # ------------------------------------------------------------------------------------------------
+def run_in_chunks(
+    nrec: int,
+    rec_every: int,
+    advance: Callable[[int, int], int],
+    blew_up: Callable[[int], None],
+    progress: Callable[[float], None] | None = None,
+) -> float:
+    """Drive a recorded integration in at most 20 chunks (progress between them).
+
+    ``advance(r0, r1)`` integrates from record ``r0`` to record ``r1`` (steps ``r0·rec_every`` …
+    ``r1·rec_every``), carries its own state on, and returns the step within the chunk at which the
+    solution blew up, or −1; ``blew_up(step)`` is then called with the run's step index (it raises).
+    Returns the wall time [s] spent in ``advance``.
+    """
+    n_chunks = max(1, min(20, nrec - 1))
+    per = math.ceil((nrec - 1) / n_chunks)
+    r0 = 0
+    wall = 0.0
+    while r0 < nrec - 1:
+        r1 = min(nrec - 1, r0 + per)
+        tw = time.perf_counter()
+        bad = advance(r0, r1)
+        wall += time.perf_counter() - tw
+        if bad >= 0:
+            blew_up(r0 * rec_every + bad)
+        r0 = r1
+        if progress is not None:
+            progress(r0 / (nrec - 1))
+    return wall
+
+
 def simulate(
     config: Config | str | dict,
     *,
@@ -395,48 +426,27 @@ def simulate(
         rec_al[:1],
         rec_f[:1],
     )
-    n_chunks = max(1, min(20, nrec - 1))
-    rec_per_chunk = math.ceil((nrec - 1) / n_chunks)
-    th = theta0.copy()
-    om = np.zeros(n)
-    r0 = 0
-    wall = 0.0
-    while r0 < nrec - 1:
-        r1 = min(nrec - 1, r0 + rec_per_chunk)
-        k0 = r0 * rec_every
-        k1 = r1 * rec_every
-        tw = time.perf_counter()
+    state = [theta0.copy(), np.zeros(n)]
+
+    def advance(r0: int, r1: int) -> int:
+        k0, k1 = r0 * rec_every, r1 * rec_every
         bad = K.integrate_prescribed(
-            th,
-            om,
-            chain.seg,
-            chain.body,
-            chain.env,
-            dt,
-            k1 - k0,
-            rec_every,
-            bv[:, 2 * k0 : 2 * k1 + 1],
-            ba[:, 2 * k0 : 2 * k1 + 1],
-            max_rate,
-            rec_th[r0 : r1 + 1],
-            rec_om[r0 : r1 + 1],
-            rec_al[r0 : r1 + 1],
-            rec_f[r0 : r1 + 1],
+            state[0], state[1], chain.seg, chain.body, chain.env, dt, k1 - k0, rec_every,
+            bv[:, 2 * k0 : 2 * k1 + 1], ba[:, 2 * k0 : 2 * k1 + 1], max_rate,
+            rec_th[r0 : r1 + 1], rec_om[r0 : r1 + 1], rec_al[r0 : r1 + 1], rec_f[r0 : r1 + 1],
         )
-        wall += time.perf_counter() - tw
-        if bad >= 0:
-            t_bad = (k0 + bad) * dt
-            raise SimulationError(
-                f"run blew up at t = {t_bad:.3g} s: run.dt = {dt:g} s is more than this "
-                f"configuration can hold (estimated limit {limit:.3g} s); set run.dt below "
-                f"{0.5 * limit:.3g} s or "
-                "'auto', or lengthen vertical_cable.segment_length / wave_section.segment_length"
-            )
-        th = rec_th[r1].copy()
-        om = rec_om[r1].copy()
-        r0 = r1
-        if progress is not None:
-            progress(r0 / (nrec - 1))
+        state[:] = [rec_th[r1].copy(), rec_om[r1].copy()]
+        return bad
+
+    def blew_up(step: int) -> None:
+        raise SimulationError(
+            f"run blew up at t = {step * dt:.3g} s: run.dt = {dt:g} s is more than this "
+            f"configuration can hold (estimated limit {limit:.3g} s); set run.dt below "
+            f"{0.5 * limit:.3g} s or "
+            "'auto', or lengthen vertical_cable.segment_length / wave_section.segment_length"
+        )
+
+    wall = run_in_chunks(nrec, rec_every, advance, blew_up, progress)
     t_rec = np.arange(nrec) * (rec_every * dt)
     kin_rec = {k: v[:: 2 * rec_every][:nrec] for k, v in kin.items()}
     streams = build_streams(cfg, chain, t_rec, rec_th, rec_om, rec_al, rec_f, kin_rec)

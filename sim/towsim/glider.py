@@ -1010,6 +1010,7 @@ def simulate_glider(cfg: Any, *, progress: Callable[[float], None] | None = None
         _resample,
         build_streams,
         choose_dt,
+        run_in_chunks,
         summarise,
     )
     from .model import build_chain
@@ -1053,34 +1054,24 @@ def simulate_glider(cfg: Any, *, progress: Callable[[float], None] | None = None
     integrate_coupled(theta0, np.zeros(n), yb, chain.seg, chain.body, chain.env, 0.0, dt, 0, 1,
                       prm, max_rate, rec_th[:1], rec_om[:1], rec_al[:1], rec_f[:1], rec_yb[:1],
                       rec_ab[:1])
-    n_chunks = max(1, min(20, nrec - 1))
-    per = math.ceil((nrec - 1) / n_chunks)
-    th = theta0.copy()
-    om = np.zeros(n)
-    r0 = 0
-    wall = 0.0
-    while r0 < nrec - 1:
-        r1 = min(nrec - 1, r0 + per)
-        k0 = r0 * rec_every
-        k1 = r1 * rec_every
-        tw = time.perf_counter()
-        bad = integrate_coupled(th, om, yb, chain.seg, chain.body, chain.env, k0 * dt, dt,
-                                k1 - k0, rec_every, prm, max_rate, rec_th[r0:r1 + 1],
+    state = [theta0.copy(), np.zeros(n), yb]
+
+    def advance(r0: int, r1: int) -> int:
+        k0, k1 = r0 * rec_every, r1 * rec_every
+        bad = integrate_coupled(state[0], state[1], state[2], chain.seg, chain.body, chain.env,
+                                k0 * dt, dt, k1 - k0, rec_every, prm, max_rate, rec_th[r0:r1 + 1],
                                 rec_om[r0:r1 + 1], rec_al[r0:r1 + 1], rec_f[r0:r1 + 1],
                                 rec_yb[r0:r1 + 1], rec_ab[r0:r1 + 1])
-        wall += time.perf_counter() - tw
-        if bad >= 0:
-            t_bad = (k0 + bad) * dt
-            raise SimulationError(
-                f"glider run blew up at t = {t_bad:.3g} s with run.dt = {dt:g} s (estimated limit "
-                f"{limit:.3g} s): set run.dt below {0.5 * limit:.3g} s or 'auto', or lower "
-                "glider.umbilical_stiffness / the sea state")
-        th = rec_th[r1].copy()
-        om = rec_om[r1].copy()
-        yb = rec_yb[r1].copy()
-        r0 = r1
-        if progress is not None:
-            progress(r0 / (nrec - 1))
+        state[:] = [rec_th[r1].copy(), rec_om[r1].copy(), rec_yb[r1].copy()]
+        return bad
+
+    def blew_up(step: int) -> None:
+        raise SimulationError(
+            f"glider run blew up at t = {step * dt:.3g} s with run.dt = {dt:g} s (estimated limit "
+            f"{limit:.3g} s): set run.dt below {0.5 * limit:.3g} s or 'auto', or lower "
+            "glider.umbilical_stiffness / the sea state")
+
+    wall = run_in_chunks(nrec, rec_every, advance, blew_up, progress)
     t_rec = np.arange(nrec) * (rec_every * dt)
     kin = {"x": rec_yb[:, Y_XT], "z": rec_yb[:, Y_ZT], "vx": rec_yb[:, Y_VTX],
            "vz": rec_yb[:, Y_VTZ], "ax": rec_ab[:, 0], "az": rec_ab[:, 1]}
