@@ -13,7 +13,16 @@ from hypothesis import strategies as st
 
 from trialkit import InputError
 from trialkit.cli import main
-from trialkit.sweep import grid, pareto_mask, parse_vary
+from trialkit.sweep import (
+    Dimension,
+    ParetoSearch,
+    case_summary,
+    grid,
+    pareto_mask,
+    pareto_search,
+    parse_vary,
+    search_dimension,
+)
 
 
 def test_parse_vary_ranges_and_lists():
@@ -79,4 +88,156 @@ def test_sweep_bad_key_is_one_clear_line(tmp_path):
                                   "--out", str(tmp_path / "sw"), "--workers", "1"])
     assert r.exit_code == 1
     assert "tow.sped" in r.output and "Traceback" not in r.output
+    assert not (tmp_path / "sw").exists()
+
+
+# -- --optimize: the search core on analytic objectives ------------------------------------------------
+
+def _zdt1(points):
+    """ZDT1 (Zitzler, Deb & Thiele 2000): front f2 = 1 − √f1 where x1.. = 0."""
+    x = np.array([list(p.values()) for p in points])
+    g = 1 + 9 * x[:, 1:].mean(axis=1)
+    return np.c_[x[:, 0], g * (1 - np.sqrt(x[:, 0] / g))]
+
+
+def _igd(front):
+    """Inverted generational distance of a front to ZDT1's true front (mean distance from 201 true points)."""
+    t = np.linspace(0, 1, 201)
+    true = np.c_[t, 1 - np.sqrt(t)]
+    return float(np.mean(np.min(np.linalg.norm(true[:, None] - front[None], axis=2), axis=1)))
+
+
+def test_search_dimension_kinds():
+    d = search_dimension("wave_section.pairs_per_wave=4:16:2")
+    assert d.levels == tuple(parse_vary("wave_section.pairs_per_wave=4:16:2")[1]) and not d.categorical
+    assert search_dimension("wave_section.wave_number=1:3").levels == (1, 2, 3)
+    c = search_dimension("wave_section.length=10.0:30")
+    assert c.continuous and (c.low, c.high) == (10.0, 30.0) and c.decode(0.25) == 15.0
+    s = search_dimension("tow.speed=0.5:1.0:0.25")
+    assert s.levels == (0.5, 0.75, 1.0) and s.decode(0.99) == 1.0 and s.decode(s.encode(0.75)) == 0.75
+    k = search_dimension("tow.heave_spectrum=regular,jonswap")
+    assert k.categorical and k.levels == ("regular", "jonswap")
+    for bad in ("tow.speed=1.0:0.5", "tow.speed=1.0:1.0", "tow.speed=0:1:0", "tow.speed=a:b", "x=1,1"):
+        with pytest.raises(InputError):
+            search_dimension(bad)
+
+
+SPACE = [Dimension("x", 0.0, 1.0), search_dimension("n=2:12:2"), search_dimension("kind=a,b,c")]
+
+
+def _toy(points):
+    return [[p["x"] + 0.1 * p["n"] + (p["kind"] == "b"), (1 - p["x"]) ** 2 - 0.05 * p["n"]] for p in points]
+
+
+def test_search_is_reproducible_in_bounds_and_never_repeats_a_point():
+    a = pareto_search(_toy, SPACE, ["min", "min"], 30, seed=7)
+    b = pareto_search(_toy, SPACE, ["min", "min"], 30, seed=7)
+    c = pareto_search(_toy, SPACE, ["min", "min"], 30, seed=8)
+    assert a.points == b.points and np.array_equal(a.objectives, b.objectives)
+    assert a.points != c.points
+    assert len(a.points) == 30 and len({tuple(p.values()) for p in a.points}) == 30
+    for p in a.points:
+        assert 0.0 <= p["x"] <= 1.0 and type(p["x"]) is float
+        assert type(p["n"]) is int and p["n"] in (2, 4, 6, 8, 10, 12)
+        assert p["kind"] in ("a", "b", "c")
+    assert a.rounds[0] == 0 and a.rounds.max() >= 2
+    assert set(a.generated_by) <= {"sobol", "perturbation"} and "perturbation" in a.generated_by
+    # the front is exactly the non-dominated set of what was evaluated, and no point dominates it
+    assert np.array_equal(a.pareto, pareto_mask(a.objectives, ["min", "min"]))
+    for i in np.flatnonzero(a.pareto):
+        f = a.objectives
+        assert not np.any(np.all(f <= f[i], axis=1) & np.any(f < f[i], axis=1))
+
+
+def test_search_stops_when_a_finite_space_is_exhausted():
+    space = [search_dimension("n=2:6:2"), search_dimension("kind=a,b")]
+    r = pareto_search(lambda pts: [[p["n"], p["kind"] == "a"] for p in pts], space, ["min", "max"], 50)
+    assert sorted((p["n"], p["kind"]) for p in r.points) == [
+        (n, k) for n in (2, 4, 6) for k in ("a", "b")]
+
+
+def test_search_approaches_the_zdt1_front():
+    space = [Dimension(f"x{i}", 0.0, 1.0) for i in range(2)]
+    budget = 128
+    ratios = []
+    for seed in range(4):
+        r = pareto_search(_zdt1, space, ["min", "min"], budget, seed=seed)
+        init = r.rounds == 0
+        initial_front = r.objectives[init][pareto_mask(r.objectives[init], ["min", "min"])]
+        found = _igd(r.objectives[r.pareto])
+        assert found < 0.5 * _igd(initial_front) and found < 0.12, seed
+        # and better than spending the same budget on the Sobol design alone
+        sobol = pareto_search(_zdt1, space, ["min", "min"], budget, seed=seed, initial=budget)
+        ratios.append(found / _igd(sobol.objectives[sobol.pareto]))
+    assert max(ratios) < 1 and np.mean(ratios) < 0.8
+
+
+def test_search_rejects_a_bad_budget():
+    for bad in (0, -3):
+        with pytest.raises(InputError, match="budget"):
+            ParetoSearch(SPACE, ["min", "min"], bad)
+
+
+# -- --optimize through the simulator ------------------------------------------------------------------
+
+SHORT = ["tow.heave_amplitude=1.0", "tow.heave_period=4", "run.duration=40", "run.analysis_start=20"]
+SEARCH = ["wave_section.pairs_per_wave=4:16:2", "wave_section.length=12.0:30", "tow.speed=0.5,1.0"]
+
+
+def test_optimize_rows_equal_case_summary_and_are_reproducible(tmp_path):
+    from trialkit.sweep import sweep
+
+    kw = dict(sets=SHORT, optimize=True, budget=5, seed=3, workers=1)
+    res = sweep("baseline", SEARCH, out=tmp_path / "opt", **kw)
+    # reproducible: the same seed gives the same cases (and each speed's search is its own)
+    again = sweep("baseline", [*SEARCH[:2], "tow.speed=1.0"], **kw)
+    t = pd.read_parquet(tmp_path / "opt" / "sweep.parquet")
+    assert (tmp_path / "opt" / "sweep.csv").exists() and (tmp_path / "opt" / "pareto.png").exists()
+    assert len(t) == 10 and t["tow.speed"].tolist() == [0.5] * 5 + [1.0] * 5  # the group key: its values
+    assert t["wave_section.pairs_per_wave"].dtype.kind == "i"
+    assert t["wave_section.pairs_per_wave"].isin(range(4, 17, 2)).all()
+    assert t["wave_section.length"].between(12.0, 30.0).all()
+    assert {"round", "generated_by", "pareto"} <= set(t.columns) and t["pareto"].any()
+    assert t["round"].tolist() == [0, 0, 0, 0, 1] * 2 and "perturbation" in set(t["generated_by"])
+    drop = ["wall_time_s"]
+    pd.testing.assert_frame_equal(res.table.iloc[5:].drop(columns=drop).reset_index(drop=True),
+                                  again.table.drop(columns=drop))
+    for g, idx in t.groupby("tow.speed").groups.items():  # the front per speed is non-dominated
+        assert (t.loc[idx, "pareto"].to_numpy() == pareto_mask(
+            t.loc[idx, ["tow_tension_n", "attenuation_db", "body_pitch_atr_deg"]].to_numpy(),
+            ["min", "max", "min"])).all(), g
+    for row in t.iloc[[0, 9]].to_dict("records"):  # same function, same numbers as a single run
+        keys = ["tow.speed", "wave_section.pairs_per_wave", "wave_section.length"]
+        single = case_summary("baseline", [*SHORT, *(f"{k}={row[k]}" for k in keys)])
+        for k, v in single.items():
+            if k != "wall_time_s":
+                assert row[k] == pytest.approx(v, rel=1e-12, abs=1e-12, nan_ok=True), k
+    row = t.iloc[-1].to_dict()  # and as `trialkit sim --json` of that case (a continuous length)
+    s = CliRunner().invoke(main, ["sim", "baseline", "--out", str(tmp_path / "run"), "--json",
+                                  *[a for k in keys for a in ("--set", f"{k}={row[k]}")],
+                                  *[a for x in SHORT for a in ("--set", x)]])
+    assert s.exit_code == 0, s.output
+    for k, v in json.loads(s.output).items():
+        if k in ("tow_tension_n", "attenuation_db", "body_pitch_atr_deg", "terminal_depth_m"):
+            assert row[k] == pytest.approx(v, rel=1e-12, abs=1e-12), k
+    doc = res.to_json()
+    assert doc["mode"] == "optimize" and doc["search"]["budget_per_group"] == 5 and doc["search"]["seed"] == 3
+
+
+@pytest.mark.parametrize("args, says", [
+    (["--vary", "wave_section.wave_number=1,2", "--vary", "tow.speed=0.5,1.0", "--optimize"],
+     "at least one numeric range"),
+    (["--vary", "wave_section.length=12.0:30", "--optimize", "--budget", "0"], "--budget"),
+    (["--vary", "wave_section.length=30.0:12", "--optimize"], "bounds reversed"),
+    (["--vary", "wave_section.length=12.0:30", "--vary", "tow.speed=0.5:1.0", "--optimize"],
+     "grouping key tow.speed"),
+    (["--vary", "wave_section.pairs_per_wave=6,8", "--budget", "5"], "only used with --optimize"),
+    (["--vary", "wave_section.pairs_per_wave=5:9", "--optimize"], "even number"),
+])
+def test_optimize_bad_input_is_one_clear_line(tmp_path, args, says):
+    r = CliRunner().invoke(main, ["sweep", "baseline", *args, "--out", str(tmp_path / "sw"),
+                                  "--workers", "1", "--set", "run.duration=40"])
+    assert r.exit_code == 1, r.output
+    assert says in r.output and "Traceback" not in r.output
+    assert len(r.output.strip().splitlines()) == 1
     assert not (tmp_path / "sw").exists()
