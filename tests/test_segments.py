@@ -213,3 +213,25 @@ def test_to_frame_and_progress_callback(trial):
     assert set(df["channel"].dropna()) == {"attitude:pitch", "attitude:roll"}
     assert (df.loc[df["segment"] == "s", "status"] == "too_short").all()
     assert df.loc[df["channel"] == "attitude:pitch", "unit"].iloc[0] == "rad"
+
+
+def test_lowest_bin_peak_warned_and_fmin(tmp_path):
+    """A wandering (red) pitch under a 0.123 Hz sine peaks at the PSD's lowest bin: said, not
+    silently reported as the characteristic frequency; --fmin looks above it."""
+    rng = np.random.default_rng(9)
+    t = np.arange(0, 1800, 1 / FS)
+    walk = np.cumsum(rng.standard_normal(len(t))) * 2e-3
+    pitch = walk + 0.01 * np.sin(2 * np.pi * 0.123 * t)
+    with TrialWriter(tmp_path / "t") as w:
+        w.write_stream("attitude", {"t": t + T0, "roll": 0 * t, "pitch": pitch},
+                       {"roll": "rad", "pitch": "rad"}, time_base="utc", derived=True)
+    args = ["segments", str(tmp_path / "t"), "--channels", "attitude:pitch", "--psd-seconds", "100",
+            "--json"]
+    r = CliRunner().invoke(main, args)
+    assert r.exit_code == 0, r.output
+    ch = json.loads(r.output)["segments"][0]["channels"]["attitude:pitch"]
+    assert ch["dominant_frequency_hz"] < 0.02 and any("lowest bin" in w for w in ch["warnings"])
+    r = CliRunner().invoke(main, [*args, "--fmin", "0.05"])
+    ch = json.loads(r.output)["segments"][0]["channels"]["attitude:pitch"]
+    assert ch["dominant_frequency_hz"] == pytest.approx(0.123, abs=0.005)
+    assert not any("lowest bin" in w for w in ch["warnings"])

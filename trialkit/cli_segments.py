@@ -29,6 +29,8 @@ from .errors import InputError
 @click.option("--excitation", "excitation", type=click.FloatRange(min=0, min_open=True),
               metavar="HZ", help="Excitation frequency for the attenuation [default: the input's "
                                  "dominant frequency].")
+@click.option("--fmin", "fmin", type=click.FloatRange(min=0), default=0.0, metavar="HZ",
+              help="Lowest frequency for the dominant frequency (e.g. above a slow drift) [default: 0].")
 @click.option("--harmonics", "n_harmonics", type=click.IntRange(1, 20), default=3,
               show_default=True, help="Orders reported (1 = the fundamental).")
 @click.option("--atr-window", type=click.FloatRange(min=0, min_open=True), metavar="S",
@@ -39,7 +41,7 @@ from .errors import InputError
 @friendly
 def segments_cmd(trial: str, segments: tuple[str, ...], auto: int | None, channels: tuple[str, ...],
                  input_: str | None, output: str | None, psd_seconds: float | None,
-                 excitation: float | None, n_harmonics: int, atr_window: float | None,
+                 excitation: float | None, fmin: float, n_harmonics: int, atr_window: float | None,
                  as_csv: bool, as_md: bool, as_json: bool) -> None:
     """Per-segment statistics: mean, variance, ATR, dominant frequency, harmonics, transfer.
 
@@ -65,7 +67,8 @@ def segments_cmd(trial: str, segments: tuple[str, ...], auto: int | None, channe
         table = segment_statistics(t, list(segments), comma_list(channels), auto=auto,
                                    input=input_, output=output, psd_seconds=psd_seconds,
                                    excitation_hz=excitation, n_harmonics=n_harmonics,
-                                   atr_window_s=atr_window, on_segment=lambda _r: bar.update(1))
+                                   atr_window_s=atr_window, fmin_hz=fmin,
+                                   on_segment=lambda _r: bar.update(1))
     if as_json:
         emit_json(table.to_json())
     elif as_csv:
@@ -124,12 +127,14 @@ def stability_cmd(coeffs: str | None, as_json: bool) -> None:
 @click.option("--output", "output", metavar="STREAM:CHANNEL", help="Transmissibility output.")
 @click.option("--psd-seconds", type=click.FloatRange(min=0, min_open=True), metavar="S",
               help="Welch window [s].")
+@click.option("--fmin", "fmin", type=click.FloatRange(min=0), default=0.0, metavar="HZ",
+              help="Lowest frequency for the dominant frequency [default: 0].")
 @overwrite_option
 @json_option
 @friendly
 def report_cmd(trial: str, out: str, run: str | None, segments: tuple[str, ...],
                auto: int | None, channels: tuple[str, ...], input_: str | None, output: str | None,
-               psd_seconds: float | None, overwrite: bool, as_json: bool) -> None:
+               psd_seconds: float | None, fmin: float, overwrite: bool, as_json: bool) -> None:
     """Write one self-contained HTML report: tables, time histories, PSDs, ledger, provenance.
 
     \b
@@ -147,7 +152,7 @@ def report_cmd(trial: str, out: str, run: str | None, segments: tuple[str, ...],
     r = open_trial(run) if run else None
     info = write_report(t, dest, run=r, segments=list(segments), auto=auto,
                         channels=comma_list(channels), input=input_, output=output,
-                        psd_seconds=psd_seconds)
+                        psd_seconds=psd_seconds, fmin_hz=fmin)
     if as_json:
         emit_json({"schema": "trialkit.report/1", **info})
     else:

@@ -286,6 +286,7 @@ def build_report(
     input: str | None = None,
     output: str | None = None,
     psd_seconds: float | None = None,
+    fmin_hz: float = 0.0,
     table: SegmentTable | None = None,
 ) -> str:
     """The report as one HTML string.
@@ -300,7 +301,7 @@ def build_report(
     extra_sections
         :class:`Section` objects or callables ``f(trial, run, table)`` returning sections, appended
         before the ledger (the hook for ``trialkit.compare``).
-    segments, auto, channels, input, output, psd_seconds
+    segments, auto, channels, input, output, psd_seconds, fmin_hz
         As :func:`trialkit.segments.segment_statistics` (ignored when ``table`` is given).
     table
         A ready :class:`~trialkit.segments.SegmentTable`.
@@ -318,7 +319,8 @@ def build_report(
         if table is None:
             try:
                 table = segment_statistics(trial, list(segments or []), chans, auto=auto,
-                                           input=input, output=output, psd_seconds=psd_seconds)
+                                           input=input, output=output, psd_seconds=psd_seconds,
+                                           fmin_hz=fmin_hz)
             except InputError as e:
                 if channels or input or output or segments or auto:
                     raise

@@ -558,6 +558,11 @@ def _channel_stats(address: str, unit: str, x: FloatArray, fs: float, psd_second
     fd, res = spectral.dominant_frequency(psd.f, psd.pxx, fmin=fmin)
     pr = spectral.peak_range(psd.f, psd.pxx, psd.dof, fmin=fmin)
     harm = spectral.harmonics(psd.f, psd.pxx, fd, n_harmonics) if math.isfinite(fd) else []
+    searched = psd.f[(psd.f > 0) & (psd.f >= fmin)]
+    if math.isfinite(fd) and len(searched) and fd < searched[0] + 0.5 * res:
+        warns = [*warns, (f"the PSD peaks at its lowest bin ({searched[0]:.4g} Hz): the peak is not "
+                          "resolved (a drift, or a period longer than the PSD window); a longer "
+                          "--psd-seconds resolves it, --fmin looks above it")]
     d = stats.describe(x, fs, atr_window_s=atr_window_s, dominant_frequency_hz=fd)
     return ChannelStats(address=address, unit=unit, n=d["n"], fs_hz=fs, mean=d["mean"],
                         variance=d["variance"], std=d["std"], atr=d["atr"],
