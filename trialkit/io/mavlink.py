@@ -263,17 +263,17 @@ def load_dialect(name: str = "ardupilotmega") -> Dialect:
 # Compiled kernels
 # ---------------------------------------------------------------------------------------------
 def _crc_tables() -> np.ndarray:
-    """Slicing-by-4 tables of CRC-16/MCRF4XX (MAVLink's X.25: reflected polynomial 0x8408).
+    """Slicing-by-8 tables of CRC-16/MCRF4XX (MAVLink's X.25: reflected polynomial 0x8408).
 
     Row 0 is the classic byte table; row k gives a byte's effect followed by k zero bytes.
     """
-    t = np.zeros((4, 256), dtype=np.uint16)
+    t = np.zeros((8, 256), dtype=np.uint16)
     for i in range(256):
         c = i
         for _ in range(8):
             c = (c >> 1) ^ 0x8408 if c & 1 else c >> 1
         t[0, i] = c
-    for k in range(1, 4):
+    for k in range(1, 8):
         for i in range(256):
             prev = int(t[k - 1, i])
             t[k, i] = (prev >> 8) ^ int(t[0, prev & 0xFF])
@@ -291,12 +291,25 @@ def _x25(buf: np.ndarray, start: int, stop: int, extra: int) -> int:  # pragma: 
     t1 = _CRC16[1]
     t2 = _CRC16[2]
     t3 = _CRC16[3]
+    t4 = _CRC16[4]
+    t5 = _CRC16[5]
+    t6 = _CRC16[6]
+    t7 = _CRC16[7]
     ff = np.uint64(0xFF)
     u8 = np.uint64(8)
     crc = np.uint64(0xFFFF)
     i = np.uint64(start)
     end = np.uint64(stop)
-    while i + np.uint64(4) <= end:
+    # 8 bytes a step: the CRC's 16 bits fold into the first two, the eight table lookups are
+    # independent of each other (half the loop-carried latency per byte of slicing-by-4)
+    while i + u8 <= end:
+        x = crc ^ (np.uint64(buf[i]) | (np.uint64(buf[i + np.uint64(1)]) << u8))
+        crc = np.uint64(t7[x & ff] ^ t6[x >> u8] ^ t5[buf[i + np.uint64(2)]]
+                        ^ t4[buf[i + np.uint64(3)]] ^ t3[buf[i + np.uint64(4)]]
+                        ^ t2[buf[i + np.uint64(5)]] ^ t1[buf[i + np.uint64(6)]]
+                        ^ t0[buf[i + np.uint64(7)]])
+        i += u8
+    if i + np.uint64(4) <= end:
         x = crc ^ (np.uint64(buf[i]) | (np.uint64(buf[i + np.uint64(1)]) << u8))
         crc = np.uint64(t3[x & ff] ^ t2[x >> u8] ^ t1[buf[i + np.uint64(2)]]
                         ^ t0[buf[i + np.uint64(3)]])
@@ -700,19 +713,31 @@ def _anon(n: int, dtype: Any) -> np.ndarray:
 
 
 class _BufferPool:
-    """Column buffers handed back by the consumer for reuse by later windows (thread-safe)."""
+    """Column buffers handed back by the consumer for reuse by later windows (thread-safe).
 
-    def __init__(self, anon: bool = True) -> None:
+    ``max_sets``: at most this many buffer sets are out at once; :meth:`take` then waits (up to
+    ``wait`` [s], then allocates anyway: never a deadlock) for the consumer to give one back.
+    With two, the decoder fills one window's buffers while the consumer writes the other's, and
+    no more fresh pages are faulted in than those two sets (how far the decoder ran ahead no
+    longer decides how many sets a file costs).
+    """
+
+    def __init__(self, anon: bool = True, max_sets: int | None = None, wait: float = 1.0) -> None:
         self._free: collections.deque[tuple[np.ndarray, np.ndarray, np.ndarray]] = (
             collections.deque())
         self._new = _anon if anon else (lambda n, dt: np.empty(int(n), dtype=dt))
+        self._max = max_sets
+        self._wait = wait
+        self._out = 0
+        self._cv = threading.Condition()
 
     def take(self, nbytes: int, rows: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(out_buf ≥ nbytes uint8, t/usec ≥ rows × 8 bytes each, header ≥ rows × 3 uint8)."""
-        try:
-            b = self._free.popleft()
-        except IndexError:
-            b = None
+        with self._cv:
+            if self._max is not None and not self._free and self._out >= self._max:
+                self._cv.wait_for(lambda: bool(self._free), timeout=self._wait)
+            b = self._free.popleft() if self._free else None
+            self._out += 1
         if b is None or b[0].shape[0] < nbytes or b[1].shape[0] < rows:
             grow = 1.25  # headroom: the next window is rarely larger by more
             b = (self._new(int(nbytes * grow) + 64, np.uint8),
@@ -721,7 +746,10 @@ class _BufferPool:
         return b
 
     def give(self, b: tuple[np.ndarray, np.ndarray, np.ndarray]) -> None:
-        self._free.append(b)
+        with self._cv:
+            self._free.append(b)
+            self._out -= 1
+            self._cv.notify()
 
 
 def _emit_window(d: Dialect, buf: np.ndarray, off: np.ndarray, ids: np.ndarray,
@@ -906,7 +934,7 @@ class MavlinkReader:
         nbytes = 0
         # decode (compiled, GIL released) in a worker thread while this one writes Parquet; the
         # worker also hashes the bytes as it scans them, if the sink asks the reader for the sha256
-        pool = _BufferPool()
+        pool = _BufferPool(max_sets=2)
         sha = hashlib.sha256() if getattr(sink, "wants_sha256", False) else None
         items = decode_blocks(path, dialect, block_bytes=block, _pool=pool, _sha256=sha,
                               _usec=False)
