@@ -165,11 +165,11 @@ def test_search_approaches_the_zdt1_front():
         init = r.rounds == 0
         initial_front = r.objectives[init][pareto_mask(r.objectives[init], ["min", "min"])]
         found = _igd(r.objectives[r.pareto])
-        assert found < 0.5 * _igd(initial_front) and found < 0.12, seed
+        assert found < 0.3 * _igd(initial_front) and found < 0.08, seed
         # and better than spending the same budget on the Sobol design alone
         sobol = pareto_search(_zdt1, space, ["min", "min"], budget, seed=seed, initial=budget)
         ratios.append(found / _igd(sobol.objectives[sobol.pareto]))
-    assert max(ratios) < 1 and np.mean(ratios) < 0.8
+    assert max(ratios) < 0.6 and np.mean(ratios) < 0.4
 
 
 def test_search_rejects_a_bad_budget():

@@ -256,12 +256,14 @@ class ParetoSearch:
        cube of the space, ``initial`` points (default: the power of two nearest above a quarter of the
        budget, at least 4), mapped to each key's bounds, grid or categories.
     2. **Rounds** of ``batch`` points (default: half the initial design) until the budget is spent, each
-       a Gaussian perturbation of a parent from the current non-dominated set — a batched (μ + λ)
-       evolution strategy with a Pareto archive, in the spirit of PAES (Knowles & Corne 1999). Parents
-       are chosen by binary tournament on NSGA-II crowding distance (Deb et al. 2002), so the sparse
-       parts and the ends of the front are refined first. The step size σ (in units of each key's range)
-       shrinks geometrically from ``sigma[0]`` in the first round to ``sigma[1]`` in the last; a
-       categorical key switches to another listed value with probability min(½, 2.5 σ).
+       a Gaussian perturbation of a parent from the current non-dominated set, clipped to the bounds (a
+       step past a bound lands on it, so optima on a bound, common in layout design, are reached
+       exactly): a batched (μ + λ) evolution strategy with a Pareto archive, in the spirit of PAES
+       (Knowles & Corne 1999). Parents are chosen by binary tournament on NSGA-II crowding distance
+       (Deb et al. 2002), so the sparse parts and the ends of the front are refined first. The step
+       size σ (in units of each key's range) shrinks geometrically from ``sigma[0]`` in the first round
+       to ``sigma[1]`` in the last; a categorical key switches to another listed value with probability
+       min(½, 2.5 σ).
     3. Every point is snapped to its key's grid and evaluated at most once: a perturbation that lands on
        a point already evaluated is retried with σ doubled (up to 8 times), then replaced by the next
        new Sobol point; a finite space that has been evaluated completely ends the search early.
@@ -418,8 +420,7 @@ class ParetoSearch:
             for attempt in range(8):
                 s = sigma * 2.0 ** attempt
                 u = parent + s * self._rng.standard_normal(len(parent)) * ordered
-                u = np.mod(u, 2.0)
-                u = np.where(u > 1.0, 2.0 - u, u)  # reflected at the bounds
+                u = np.clip(u, 0.0, 1.0)  # a step past a bound lands on it
                 for k, d in enumerate(self.space):
                     nl = len(d.levels)
                     if d.categorical and nl > 1 and self._rng.random() < min(0.5, 2.5 * s):
