@@ -235,3 +235,22 @@ def test_lowest_bin_peak_warned_and_fmin(tmp_path):
     ch = json.loads(r.output)["segments"][0]["channels"]["attitude:pitch"]
     assert ch["dominant_frequency_hz"] == pytest.approx(0.123, abs=0.005)
     assert not any("lowest bin" in w for w in ch["warnings"])
+
+
+def test_attenuation_below_the_output_noise_is_a_lower_bound(tmp_path):
+    """The towed body's true response is 60 dB down (gain 1e-3), under IMU noise 20× larger: the
+    coherence is low, the order is masked for that reason, and Eq. 9's figure is flagged as a lower
+    bound — which it is (it is below the true 60 dB)."""
+    rng = np.random.default_rng(4)
+    t = np.arange(0, 1200, 1 / FS)
+    a_in = np.sin(2 * np.pi * 0.2 * t) + 0.01 * rng.standard_normal(len(t))
+    a_out = 1e-3 * np.sin(2 * np.pi * 0.2 * t - 0.3) + 0.02 * rng.standard_normal(len(t))
+    with TrialWriter(tmp_path / "t") as w:
+        w.write_stream("glider/imu", {"t": t + T0, "az": a_in}, {"az": "m/s/s"}, time_base="utc")
+        w.write_stream("body/imu", {"t": t + T0, "az": a_out}, {"az": "m/s/s"}, time_base="utc")
+    tab = segment_statistics(open_trial(tmp_path / "t"), ["all=0:1199"], ["glider/imu:az"],
+                             input="glider/imu:az", output="body/imu:az", n_harmonics=1)
+    o = tab["all"].transfer.orders[0]
+    assert o["coherence"] < 0.5 and not o["valid"] and o["mask_reason"] == "low coherence"
+    assert o["attenuation_is_lower_bound"] and 20 < o["attenuation_db"] < 60
+    assert "≥ " in tab.to_text() and "at least this" in tab.to_text()

@@ -188,9 +188,11 @@ def _segment_table_html(table: SegmentTable) -> str:
         if s.transfer is None:
             continue
         for o in s.transfer.orders:
-            tr_rows.append([s.name, o["order"], o["frequency_hz"], o["attenuation_db"],
+            att = (f"≥ {o['attenuation_db']:.3g}" if o["attenuation_is_lower_bound"]
+                   else o["attenuation_db"])
+            tr_rows.append([s.name, o["order"], o["frequency_hz"], att,
                             o["s_ratio"], o["h1_sq"], o["coherence"],
-                            "yes" if o["valid"] else "masked"])
+                            "yes" if o["valid"] else f"masked ({o['mask_reason']})"])
     if tr_rows:
         t0 = next(s.transfer for s in table.segments if s.transfer is not None)
         out.append(f"<h3>Attenuation {_e(t0.input)} → {_e(t0.output)} (Eq. 9)</h3>")
@@ -252,8 +254,9 @@ def _table_warnings(table: SegmentTable, prefix: str = "") -> list[str]:
             for o in s.transfer.orders:
                 if not o["valid"]:
                     out.append(f"{prefix}segment {s.name}: the ratio at {o['frequency_hz']:.3g} Hz "
-                               f"(order {o['order']}) is masked (low input power or coherence); "
-                               "do not read S there")
+                               f"(order {o['order']}) is masked ({o['mask_reason']}); do not read S "
+                               "there" + ("; the attenuation there is a lower bound"
+                                          if o["attenuation_is_lower_bound"] else ""))
     if table.auto is not None and table.auto.get("note"):
         out.append(f"{prefix}--auto: {table.auto['note']}")
     return out

@@ -397,10 +397,14 @@ class SegmentTable:
             if s.transfer is not None:
                 t = s.transfer
                 for o in t.orders:
-                    flag = "" if o["valid"] else " (masked: low input power or coherence)"
+                    flag = "" if o["valid"] else f" (masked: {o['mask_reason']})"
+                    if o["attenuation_is_lower_bound"]:
+                        flag += ("; the output is mostly not driven by the input there (e.g. sensor "
+                                 "noise), so the attenuation is at least this")
+                    ge = "≥ " if o["attenuation_is_lower_bound"] else ""
                     lines.append(f"  attenuation {t.input} → {t.output} at "
                                  f"{o['frequency_hz']:.4g} Hz "
-                                 f"(order {o['order']}): {o['attenuation_db']:.2f} dB, "
+                                 f"(order {o['order']}): {ge}{o['attenuation_db']:.2f} dB, "
                                  f"S = {o['s_ratio']:.3g}, |H1|² = {o['h1_sq']:.3g}, "
                                  f"coherence {o['coherence']:.2f}{flag}")
                 for w in t.warnings:
@@ -619,6 +623,9 @@ def _transfer_stats(a: _Channel, b: _Channel, seg: Segment, psd_seconds: float |
             break
         j = int(np.argmin(np.abs(tr.f - fk)))
         band = spectral.peak_band(tr.f, fk)
+        input_ok = bool(tr.p_in[j] >= input_floor * float(tr.p_in.max()))
+        coherent = bool(tr.coherence[j] >= min_coherence)
+        valid = bool(tr.valid[band].any() and tr.valid[j])
         orders.append({
             "order": k,
             "frequency_hz": fk,
@@ -628,7 +635,12 @@ def _transfer_stats(a: _Channel, b: _Channel, seg: Segment, psd_seconds: float |
             "attenuation_h1_db": (-10.0 * math.log10(float(tr.h1_sq[j]))
                                   if tr.h1_sq[j] > 0 else math.nan),
             "coherence": float(tr.coherence[j]),
-            "valid": bool(tr.valid[band].any() and tr.valid[j]),
+            "valid": valid,
+            "mask_reason": (None if valid else "low input power" if not input_ok
+                            else "low coherence" if not coherent else "low input power or coherence"),
+            # the output power at fk is at least its input-driven part: where the input is there but
+            # the output is mostly something else (sensor noise), Eq. 9 bounds the attenuation from below
+            "attenuation_is_lower_bound": bool(input_ok and not coherent),
         })
     top = max((o["frequency_hz"] for o in orders), default=tr.f[-1])
     return TransferStats(input=a.address, output=b.address, unit_in=a.unit, unit_out=b.unit,
