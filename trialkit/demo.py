@@ -30,6 +30,8 @@ SEGMENTS = ("I=60:590", "II=660:1190", "III=1260:1790")
 CALIBRATION_SEGMENT = "700:820"
 VALIDATION_SEGMENTS = ("300:420", "1500:1620")
 CALIBRATION_PARAMS = "vertical_cable.normal_drag,towed_body.moment_rate"
+TRANSFER = ("--input", "glider/SCALED_IMU2:zacc", "--output", "towed_body/towed/imu:linear_acceleration.z")
+"""Vertical acceleration at the tow point (the glider's IMU) → at the towed body (its IMU)."""
 
 
 def sample_dir() -> Path:
@@ -87,18 +89,20 @@ def run_demo(out: str | Path = "demo-out", *, log: Callable[[str], None] | None 
                         if k in att}
 
     say("[3/8] segment statistics (paper Table 8) and glider -> towed body transmissibility")
-    seg_args = ["segments", trial]
+    seg_args = ["segments", trial, *TRANSFER]
     for s in SEGMENTS:
         seg_args += ["--segment", s]
     table = _run([*seg_args, "--markdown"], capture_json=False, log=say)
     say(table.rstrip())
     segj = _run([*seg_args, "--json"], capture_json=True, log=say)
-    head["segments"] = [
-        {"name": s["name"],
-         **{k: s["channels"].get("attitude:pitch", {}).get(k)
-            for k in ("dominant_frequency_hz", "mean", "variance")}}
-        for s in segj["segments"]
-    ]
+    head["segments"] = []
+    for s in segj["segments"]:
+        row = {"name": s["name"], **{k: s["channels"].get("attitude:pitch", {}).get(k)
+                                     for k in ("dominant_frequency_hz", "mean", "variance")}}
+        first = ((s.get("transfer") or {}).get("attenuation") or [{}])[0]
+        row["attenuation_db"] = first.get("attenuation_db")
+        row["attenuation_is_lower_bound"] = first.get("attenuation_is_lower_bound")
+        head["segments"].append(row)
 
     say("[4/8] simulator: steady state of the baseline tow at the trial's speed")
     st = _run(["sim", "baseline", "--steady", "--set", "tow.speed=0.55", "--json"],
@@ -140,7 +144,8 @@ def run_demo(out: str | Path = "demo-out", *, log: Callable[[str], None] | None 
 
     say("[8/8] report")
     report = str(outp / "report.html")
-    rep_args = ["report", trial, "--run", cal_run, "--out", report, "--overwrite", "--json"]
+    rep_args = ["report", trial, "--run", cal_run, "--out", report, "--overwrite", "--json",
+                *TRANSFER]
     for s in SEGMENTS:
         rep_args += ["--segment", s]
     _run(rep_args, capture_json=True, log=say)
@@ -158,15 +163,21 @@ def demo_text(head: dict[str, Any]) -> str:
         if f is not None and m is not None and v is not None:
             import math
 
+            att = s.get("attenuation_db")
+            meas = ""
+            if att is not None:
+                meas = (f", measured attenuation {'>= ' if s.get('attenuation_is_lower_bound') else ''}"
+                        f"{att:.1f} dB")
             lines.append(f"  segment {s['name']}: dominant {f:.3f} Hz, mean pitch "
-                         f"{math.degrees(m):.3f} deg, pitch variance {math.degrees(1) ** 2 * v:.4f} deg^2")
+                         f"{math.degrees(m):.3f} deg, pitch variance {math.degrees(1) ** 2 * v:.4f} deg^2"
+                         f"{meas}")
     st = head.get("steady", {})
     if st:
         lines.append(f"  steady tow at 0.55 m/s: terminal depth {st['terminal_depth_m']:.2f} m, "
                      f"tow tension {st['tow_tension_n']:.1f} N")
     sim = head.get("sim", {})
     if sim.get("attenuation_db") is not None:
-        lines.append(f"  attenuation tow point -> towed body: {sim['attenuation_db']:.1f} dB")
+        lines.append(f"  simulated attenuation tow point -> towed body: {sim['attenuation_db']:.1f} dB")
     for p in head.get("calibration", {}).get("parameters", []):
         lines.append(f"  calibrated {p['name']} = {p['value']:.4g} ± {p.get('sigma') or float('nan'):.2g}")
     lines.append(f"  report: {head['report']}")
