@@ -8,6 +8,8 @@ import math
 import numpy as np
 import pytest
 from click.testing import CliRunner
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from trialkit.cli import main
 from trialkit.errors import InputError
@@ -254,3 +256,37 @@ def test_attenuation_below_the_output_noise_is_a_lower_bound(tmp_path):
     assert o["coherence"] < 0.5 and not o["valid"] and o["mask_reason"] == "low coherence"
     assert o["attenuation_is_lower_bound"] and 20 < o["attenuation_db"] < 60
     assert "≥ " in tab.to_text() and "at least this" in tab.to_text()
+
+
+def _intervals(draw_pairs):
+    out, t = [], 0.0
+    for gap, length in draw_pairs:
+        t0 = t + gap
+        out.append((t0, t0 + length, f"{t0:g}"))
+        t = t0 + length
+    return out
+
+
+@settings(max_examples=100, deadline=None)
+@given(a=st.lists(st.tuples(st.floats(0.01, 50), st.floats(0.01, 200)), max_size=8),
+       b=st.lists(st.tuples(st.floats(0.01, 50), st.floats(0.01, 200)), max_size=8))
+def test_interval_intersection_properties(a, b):
+    """Every piece lies inside one interval of each list, pieces are sorted and disjoint, and the
+    covered length equals a brute-force measure of the overlap."""
+    from trialkit.segments import _intersect
+
+    ia, ib = _intervals(a), _intervals(b)
+    out = _intersect(ia, ib)
+    for lo, hi, _ in out:
+        assert any(s <= lo and hi <= e for s, e, _ in ia) and any(s <= lo and hi <= e for s, e, _ in ib)
+    assert all(out[k][1] <= out[k + 1][0] for k in range(len(out) - 1))
+    grid = np.linspace(0, 2000, 20001)
+
+    def inside(iv):
+        mask = np.zeros(len(grid), dtype=bool)
+        for s, e, _ in iv:
+            mask |= (grid >= s) & (grid < e)
+        return mask
+
+    brute = np.count_nonzero(inside(ia) & inside(ib)) * 0.1
+    assert sum(hi - lo for lo, hi, _ in out) == pytest.approx(brute, abs=0.1 * (len(ia) + len(ib)) + 0.2)
