@@ -264,9 +264,10 @@ class ParetoSearch:
        size σ (in units of each key's range) shrinks geometrically from ``sigma[0]`` in the first round
        to ``sigma[1]`` in the last; a categorical key switches to another listed value with probability
        min(½, 2.5 σ).
-    3. Every point is snapped to its key's grid and evaluated at most once: a perturbation that lands on
-       a point already evaluated is retried with σ doubled (up to 8 times), then replaced by the next
-       new Sobol point; a finite space that has been evaluated completely ends the search early.
+    3. Every point is snapped to its key's grid and evaluated at most once (a continuous key: not within
+       ``resolution`` of a point already evaluated): a perturbation that lands on a point already
+       evaluated is retried with σ doubled (up to 8 times), then replaced by the next new Sobol point; a
+       finite space that has been evaluated completely ends the search early.
 
     Everything random comes from ``seed``, so the same seed, space and budget ask for the same points.
 
@@ -284,6 +285,10 @@ class ParetoSearch:
         Initial design size and points per round (defaults above).
     sigma
         First- and last-round perturbation scale, as fractions of each key's range.
+    resolution
+        Two points closer than this fraction of every continuous key's range (and equal in the
+        discrete keys) count as the same point: the search does not spend cases on differences
+        smaller than that.
 
     Examples
     --------
@@ -304,6 +309,7 @@ class ParetoSearch:
         initial: int | None = None,
         batch: int | None = None,
         sigma: tuple[float, float] = (0.2, 0.02),
+        resolution: float = 0.01,
     ) -> None:
         from scipy.stats import qmc
 
@@ -322,6 +328,8 @@ class ParetoSearch:
         self.batch = max(1, batch or max(2, self.initial // 2))
         self.planned_rounds = math.ceil((self.budget - self.initial) / self.batch)
         self.sigma = sigma
+        self.resolution = resolution
+        self._cont = np.array([d.continuous for d in self.space])
         sobol_seed, step_seed = np.random.SeedSequence(seed).spawn(2)
         self._sobol = qmc.Sobol(len(self.space), scramble=True, seed=np.random.default_rng(sobol_seed))
         self._rng = np.random.default_rng(step_seed)
@@ -384,9 +392,16 @@ class ParetoSearch:
         key = tuple(point.values())
         if key in self._seen:
             return False
+        ue = np.array([d.encode(point[d.key]) for d in self.space])
+        if self._u and self._cont.any():  # closer than ``resolution`` in every continuous key: a repeat
+            prev = np.asarray(self._u)
+            same = np.all(prev[:, ~self._cont] == ue[~self._cont], axis=1)
+            near = np.all(np.abs(prev[:, self._cont] - ue[self._cont]) < self.resolution, axis=1)
+            if np.any(same & near):
+                return False
         self._seen.add(key)
         self.points.append(point)
-        self._u.append(np.array([d.encode(point[d.key]) for d in self.space]))
+        self._u.append(ue)
         self.rounds.append(self.round)
         self.generated_by.append(origin)
         return True
