@@ -140,14 +140,32 @@ _DELTA_MAX_BITS = 8
 
 
 def _int_layout(col: pa.ChunkedArray) -> tuple[int, int]:
-    """Bits spanned by the values and by the deltas of (the start of) an integer column."""
+    """Bits spanned by the values and by the deltas of (the start of) an integer column, each
+    exact while ≤ ``_DELTA_MAX_BITS`` (above it, only known to be above it).
+
+    A span above the limit on the first 1024 values is above it on the whole sample, so noise
+    columns are settled on those (the sample's full passes and int64 copies are skipped).
+    """
     if col.null_count:
         return 64, 64
-    v = col.to_numpy()[:1 << 16].astype(np.int64)
+    v = col.to_numpy()[:1 << 16]
     if v.shape[0] < 2:
         return 0, 0
-    d = np.diff(v)
-    return (int(v.max()) - int(v.min())).bit_length(), (int(d.max()) - int(d.min())).bit_length()
+
+    def span(x: np.ndarray) -> int:
+        return (int(x.max()) - int(x.min())).bit_length()
+
+    def dspan(x: np.ndarray) -> int:
+        return span(np.diff(x.astype(np.int64)))
+
+    head = v[:1 << 10]
+    vbits = span(head)
+    if vbits <= _DELTA_MAX_BITS:
+        vbits = span(v)
+    dbits = dspan(head)
+    if dbits <= _DELTA_MAX_BITS:
+        dbits = dspan(v)
+    return vbits, dbits
 
 
 def _split_lz4_ratio(col: pa.ChunkedArray) -> float:
@@ -254,13 +272,20 @@ class _StreamFile:
                 table = table.select(self.schema.names).cast(self.schema)
         t = table.column("t").to_numpy()
         if len(t):
-            lo, hi = float(t.min()), float(t.max())
-            if not (math.isfinite(lo) and math.isfinite(hi)):  # NaN or ±inf: span of the finite
-                fin = t[np.isfinite(t)]
-                lo, hi = (float(fin.min()), float(fin.max())) if len(fin) else (math.inf, -math.inf)
+            lo, hi = float(t[0]), float(t[-1])
+            # one pass for the usual block: ``>=`` is False at any NaN, so when it holds for every
+            # neighbour pair the block is NaN-free and sorted, and its ends are its min and max
+            if not (math.isfinite(lo) and math.isfinite(hi) and bool(np.all(t[1:] >= t[:-1]))):
+                lo, hi = float(t.min()), float(t.max())
+                if not (math.isfinite(lo) and math.isfinite(hi)):  # NaN or ±inf: finite span
+                    fin = t[np.isfinite(t)]
+                    lo, hi = ((float(fin.min()), float(fin.max())) if len(fin)
+                              else (math.inf, -math.inf))
+                if self.monotonic and bool(np.any(t[1:] < t[:-1])):
+                    self.monotonic = False
             self.t0 = min(self.t0, lo)
             self.t1 = max(self.t1, hi)
-            if self.monotonic and (t[0] < self._last or bool(np.any(t[1:] < t[:-1]))):
+            if self.monotonic and t[0] < self._last:
                 self.monotonic = False
             self._last = float(t[-1])
         self.writer.write_table(table, row_group_size=1 << 20)
