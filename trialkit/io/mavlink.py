@@ -717,9 +717,11 @@ class _BufferPool:
 
     ``max_sets``: at most this many buffer sets are out at once; :meth:`take` then waits (up to
     ``wait`` [s], then allocates anyway: never a deadlock) for the consumer to give one back.
-    With two, the decoder fills one window's buffers while the consumer writes the other's, and
-    no more fresh pages are faulted in than those two sets (how far the decoder ran ahead no
-    longer decides how many sets a file costs).
+    The reader uses one: the decoder scans the next window (into its record arrays, not these
+    buffers) while the consumer writes the last one, and only then gathers into the set it gets
+    back; the decoder is the slower side, so it rarely waits, and a file costs the fresh pages
+    of one set whatever the threads' timing (unbounded, a second set was faulted in on about
+    half the runs: +3.4k page faults, ~5 ms CPU on the 1 M-message benchmark).
     """
 
     def __init__(self, anon: bool = True, max_sets: int | None = None, wait: float = 1.0) -> None:
@@ -934,7 +936,7 @@ class MavlinkReader:
         nbytes = 0
         # decode (compiled, GIL released) in a worker thread while this one writes Parquet; the
         # worker also hashes the bytes as it scans them, if the sink asks the reader for the sha256
-        pool = _BufferPool(max_sets=2)
+        pool = _BufferPool(max_sets=1)
         sha = hashlib.sha256() if getattr(sink, "wants_sha256", False) else None
         items = decode_blocks(path, dialect, block_bytes=block, _pool=pool, _sha256=sha,
                               _usec=False)
