@@ -321,6 +321,80 @@ def _x25(buf: np.ndarray, start: int, stop: int, extra: int) -> int:  # pragma: 
 
 
 @numba.njit(cache=True, nogil=True)
+def _x25_pair(buf: np.ndarray, a: int, a_stop: int, a_extra: int, b: int, b_stop: int,
+              b_extra: int):  # pragma: no cover - jitted
+    """The X.25 CRCs of two frames, ``buf[a:a_stop]`` + ``a_extra`` and ``buf[b:b_stop]`` +
+    ``b_extra``, computed side by side: the two dependency chains interleave, so the CPU works
+    on both at once (one CRC alone mostly waits on its table lookups). Same steps as
+    :func:`_x25`."""
+    t0 = _CRC16[0]
+    t1 = _CRC16[1]
+    t2 = _CRC16[2]
+    t3 = _CRC16[3]
+    t4 = _CRC16[4]
+    t5 = _CRC16[5]
+    t6 = _CRC16[6]
+    t7 = _CRC16[7]
+    ff = np.uint64(0xFF)
+    u8 = np.uint64(8)
+    u4 = np.uint64(4)
+    u1 = np.uint64(1)
+    i = np.uint64(a)
+    j = np.uint64(b)
+    ie = np.uint64(a_stop)
+    je = np.uint64(b_stop)
+    ca = np.uint64(0xFFFF)
+    cb = np.uint64(0xFFFF)
+    while i + u8 <= ie and j + u8 <= je:
+        x = ca ^ (np.uint64(buf[i]) | (np.uint64(buf[i + u1]) << u8))
+        y = cb ^ (np.uint64(buf[j]) | (np.uint64(buf[j + u1]) << u8))
+        ca = np.uint64(t7[x & ff] ^ t6[x >> u8] ^ t5[buf[i + np.uint64(2)]]
+                       ^ t4[buf[i + np.uint64(3)]] ^ t3[buf[i + u4]]
+                       ^ t2[buf[i + np.uint64(5)]] ^ t1[buf[i + np.uint64(6)]]
+                       ^ t0[buf[i + np.uint64(7)]])
+        cb = np.uint64(t7[y & ff] ^ t6[y >> u8] ^ t5[buf[j + np.uint64(2)]]
+                       ^ t4[buf[j + np.uint64(3)]] ^ t3[buf[j + u4]]
+                       ^ t2[buf[j + np.uint64(5)]] ^ t1[buf[j + np.uint64(6)]]
+                       ^ t0[buf[j + np.uint64(7)]])
+        i += u8
+        j += u8
+    # the longer frame's rest (at most one of the two loops runs), then both tails
+    while i + u8 <= ie:
+        x = ca ^ (np.uint64(buf[i]) | (np.uint64(buf[i + u1]) << u8))
+        ca = np.uint64(t7[x & ff] ^ t6[x >> u8] ^ t5[buf[i + np.uint64(2)]]
+                       ^ t4[buf[i + np.uint64(3)]] ^ t3[buf[i + u4]]
+                       ^ t2[buf[i + np.uint64(5)]] ^ t1[buf[i + np.uint64(6)]]
+                       ^ t0[buf[i + np.uint64(7)]])
+        i += u8
+    while j + u8 <= je:
+        y = cb ^ (np.uint64(buf[j]) | (np.uint64(buf[j + u1]) << u8))
+        cb = np.uint64(t7[y & ff] ^ t6[y >> u8] ^ t5[buf[j + np.uint64(2)]]
+                       ^ t4[buf[j + np.uint64(3)]] ^ t3[buf[j + u4]]
+                       ^ t2[buf[j + np.uint64(5)]] ^ t1[buf[j + np.uint64(6)]]
+                       ^ t0[buf[j + np.uint64(7)]])
+        j += u8
+    if i + u4 <= ie:
+        x = ca ^ (np.uint64(buf[i]) | (np.uint64(buf[i + u1]) << u8))
+        ca = np.uint64(t3[x & ff] ^ t2[x >> u8] ^ t1[buf[i + np.uint64(2)]]
+                       ^ t0[buf[i + np.uint64(3)]])
+        i += u4
+    if j + u4 <= je:
+        y = cb ^ (np.uint64(buf[j]) | (np.uint64(buf[j + u1]) << u8))
+        cb = np.uint64(t3[y & ff] ^ t2[y >> u8] ^ t1[buf[j + np.uint64(2)]]
+                       ^ t0[buf[j + np.uint64(3)]])
+        j += u4
+    while i < ie:
+        ca = (ca >> u8) ^ np.uint64(t0[(ca ^ np.uint64(buf[i])) & ff])
+        i += u1
+    while j < je:
+        cb = (cb >> u8) ^ np.uint64(t0[(cb ^ np.uint64(buf[j])) & ff])
+        j += u1
+    ra = np.int64((ca >> u8) ^ np.uint64(t0[(ca ^ np.uint64(a_extra)) & ff]))
+    rb = np.int64((cb >> u8) ^ np.uint64(t0[(cb ^ np.uint64(b_extra)) & ff]))
+    return ra, rb
+
+
+@numba.njit(cache=True, nogil=True)
 def _frame_at(buf: np.ndarray, n: int, p: int, crc_tab: np.ndarray):  # pragma: no cover - jitted
     """Status of the record starting at ``p``: (status, end of record, msgid or -1)."""
     m = p + 8
@@ -414,7 +488,9 @@ def _scan(buf: np.ndarray, n: int, p: int, stop: int, crc_tab: np.ndarray,
         if k >= cap:
             return p, k
         # Fast path, inlined: an intact MAVLink 2 frame of a known id (what _accept would return
-        # OK for, by the same tests); anything else goes through _accept below.
+        # OK for, by the same tests); when the record after it passes the same tests short of
+        # its CRC (and starts in this window, with room for it), both CRCs side by side.
+        # Anything else goes through _accept below.
         m = p + 8
         if m + 10 <= n and buf[m] == MAGIC_V2:
             ln = np.int64(buf[m + 1])
@@ -424,13 +500,38 @@ def _scan(buf: np.ndarray, n: int, p: int, stop: int, crc_tab: np.ndarray,
                 msgid = (np.int64(buf[m + 7]) | (np.int64(buf[m + 8]) << 8)
                          | (np.int64(buf[m + 9]) << 16))
                 if msgid < ntab and crc_tab[msgid] >= 0:
-                    c = _x25(buf, m + 1, m + 10 + ln, crc_tab[msgid])
+                    m2 = end + 8
+                    pair = False
+                    ln2 = np.int64(0)
+                    end2 = end
+                    msgid2 = np.int64(0)
+                    if end < stop and k + 1 < cap and m2 + 10 <= n and buf[m2] == MAGIC_V2:
+                        ln2 = np.int64(buf[m2 + 1])
+                        flags2 = buf[m2 + 2]
+                        end2 = m2 + 12 + ln2 + (13 if flags2 & 1 else 0)
+                        if end2 <= n and (flags2 & 0xFE) == 0:
+                            msgid2 = (np.int64(buf[m2 + 7]) | (np.int64(buf[m2 + 8]) << 8)
+                                      | (np.int64(buf[m2 + 9]) << 16))
+                            pair = msgid2 < ntab and crc_tab[msgid2] >= 0
+                    if pair:
+                        c, c2 = _x25_pair(buf, m + 1, m + 10 + ln, crc_tab[msgid],
+                                          m2 + 1, m2 + 10 + ln2, crc_tab[msgid2])
+                    else:
+                        c = _x25(buf, m + 1, m + 10 + ln, crc_tab[msgid])
+                        c2 = np.int64(-1)
                     if c == (np.int64(buf[m + 10 + ln]) | (np.int64(buf[m + 11 + ln]) << 8)):
                         rec_off[k] = p
                         rec_id[k] = msgid
                         rec_kind[k] = OK
                         k += 1
                         p = end
+                        if pair and c2 == (np.int64(buf[m2 + 10 + ln2])
+                                           | (np.int64(buf[m2 + 11 + ln2]) << 8)):
+                            rec_off[k] = end
+                            rec_id[k] = msgid2
+                            rec_kind[k] = OK
+                            k += 1
+                            p = end2
                         continue
         st, end, msgid = _accept(buf, n, p, crc_tab)
         if st >= 0:
