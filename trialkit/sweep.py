@@ -17,6 +17,25 @@ case:
 Per value of the grouping key (default ``tow.speed``) the cases that are Pareto-optimal for
 (minimise tension, maximise attenuation, minimise pitch ATR) are marked ``pareto = True``. This is the
 paper's "no single configuration is universally optimal" (Future Work 3) answered with the front itself.
+
+``--optimize`` (:func:`sweep` with ``optimize=True``) searches instead of running the grid: each
+``--vary`` range ``START:STOP[:STEP]`` becomes a search interval (integer bounds stay integers; a STEP is
+the grid the search snaps to), each list ``V1,V2,...`` a categorical key, and the grouping key keeps its
+listed values — one search, and one front, per value. The method (:class:`ParetoSearch`, which takes
+any vector objective) is a scrambled Sobol initial design (:mod:`scipy.stats.qmc`) followed by rounds
+that perturb members of the current non-dominated set, chosen by NSGA-II crowding distance, with a
+step that shrinks round by round: a batched (μ + λ) evolution strategy with a Pareto archive (PAES-like).
+It needs nothing beyond scipy, and every case still goes through :func:`case_summary` and
+:class:`trialkit.parallel.Runner` (the pool that :func:`trialkit.parallel.run_many` wraps, kept open
+across rounds), so a searched row equals ``trialkit sim --json`` of that case too. ``--budget`` cases
+per group, ``--seed`` for the draw; every evaluated case is in the table, with its ``round`` (0: the
+Sobol design) and ``generated_by``.
+
+When to use which: with two keys and a front that covers most of the space (as pairs_per_wave ×
+wave_section.length on the baseline, where most layouts trade tension against attenuation), a grid of
+about the same size is as good or slightly better, being evenly spread. The search pays off as keys are
+added — a grid's size multiplies, the budget does not — and for continuous keys, whose optimum a grid
+can only bracket.
 """
 
 from __future__ import annotations
@@ -308,7 +327,7 @@ class ParetoSearch:
         seed: int | None = 0,
         initial: int | None = None,
         batch: int | None = None,
-        sigma: tuple[float, float] = (0.2, 0.02),
+        sigma: tuple[float, float] = (0.3, 0.05),
         resolution: float = 0.01,
     ) -> None:
         from scipy.stats import qmc
