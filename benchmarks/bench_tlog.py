@@ -13,7 +13,8 @@ fresh child process that times its own work with ``time.process_time`` (CPU [s])
 * **pymavlink**: ``mavutil.mavlink_connection(f)`` + ``recv_match()`` until None (decode only, no
   tables);
 * **trialkit ingest**: ``trialkit.ingest.ingest([f], out, format="mavlink")`` — sha256, decode with
-  every CRC checked, zstd Parquet streams and ``trial.json``, i.e. end to end into a Trial;
+  every CRC checked, Parquet streams (layout per column, see ``store.py``) and ``trial.json``,
+  i.e. end to end into a Trial;
 * **trialkit decode**: ``decode_blocks(f)`` alone (the compiled decoder, columns in memory);
 * optionally **fasttlogparser** (C++/pybind11, PyPI sdist): ``parseTLog(f)`` into numpy columns,
   run by ``--fasttlogparser-python`` (an interpreter where it is installed; not a dependency).
