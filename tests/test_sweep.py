@@ -184,35 +184,59 @@ SHORT = ["tow.heave_amplitude=1.0", "tow.heave_period=4", "run.duration=40", "ru
 SEARCH = ["wave_section.pairs_per_wave=4:16:2", "wave_section.length=12.0:30", "tow.speed=0.5,1.0"]
 
 
-def test_optimize_rows_equal_case_summary_and_are_reproducible(tmp_path):
-    from trialkit.sweep import sweep
+def _fake_case(config, sets):
+    """A cheap stand-in for :func:`case_summary`: analytic figures of the case's keys."""
+    v = dict(x.split("=", 1) for x in sets)
+    n, length = int(v["wave_section.pairs_per_wave"]), float(v["wave_section.length"])
+    u = float(v["tow.speed"])
+    return {"tow_tension_n": 150 * u + n + 0.01 * length, "attenuation_db": 40 + n * np.sqrt(length) / 4,
+            "body_pitch_atr_deg": 1 / length + 0.01 * n, "wall_time_s": 0.0}
 
-    kw = dict(sets=SHORT, optimize=True, budget=5, seed=3, workers=1)
-    res = sweep("baseline", SEARCH, out=tmp_path / "opt", **kw)
-    # reproducible: the same seed gives the same cases (and each speed's search is its own)
-    again = sweep("baseline", [*SEARCH[:2], "tow.speed=1.0"], **kw)
+
+def test_optimize_is_reproducible_per_speed_and_keeps_integers_and_bounds(tmp_path, monkeypatch):
+    from trialkit import sweep as sw
+
+    calls = []
+    monkeypatch.setattr(sw, "case_summary", lambda c, s: calls.append(list(s)) or _fake_case(c, s))
+    kw = dict(sets=SHORT, optimize=True, budget=12, seed=3, workers=1)
+    res = sw.sweep("baseline", SEARCH, out=tmp_path / "opt", **kw)
     t = pd.read_parquet(tmp_path / "opt" / "sweep.parquet")
     assert (tmp_path / "opt" / "sweep.csv").exists() and (tmp_path / "opt" / "pareto.png").exists()
-    assert len(t) == 10 and t["tow.speed"].tolist() == [0.5] * 5 + [1.0] * 5  # the group key: its values
+    assert len(t) == 24 and t["tow.speed"].tolist() == [0.5] * 12 + [1.0] * 12  # the group key: its values
     assert t["wave_section.pairs_per_wave"].dtype.kind == "i"
     assert t["wave_section.pairs_per_wave"].isin(range(4, 17, 2)).all()
     assert t["wave_section.length"].between(12.0, 30.0).all()
-    assert {"round", "generated_by", "pareto"} <= set(t.columns) and t["pareto"].any()
-    assert t["round"].tolist() == [0, 0, 0, 0, 1] * 2 and "perturbation" in set(t["generated_by"])
-    drop = ["wall_time_s"]
-    pd.testing.assert_frame_equal(res.table.iloc[5:].drop(columns=drop).reset_index(drop=True),
-                                  again.table.drop(columns=drop))
-    for g, idx in t.groupby("tow.speed").groups.items():  # the front per speed is non-dominated
+    assert t["round"].min() == 0 and t["round"].max() >= 2 and "perturbation" in set(t["generated_by"])
+    assert calls[0][:len(SHORT)] == SHORT and len(calls) == 24  # the fixed --set first, then the case
+    # the same seed gives the same cases, and each speed's search is its own
+    again = sw.sweep("baseline", [*SEARCH[:2], "tow.speed=1.0"], **kw)
+    pd.testing.assert_frame_equal(res.table.iloc[12:].reset_index(drop=True), again.table)
+    other = sw.sweep("baseline", SEARCH, **{**kw, "seed": 4})
+    assert not other.table["wave_section.length"].equals(res.table["wave_section.length"])
+    for g, idx in t.groupby("tow.speed").groups.items():  # the front per speed: the non-dominated cases
         assert (t.loc[idx, "pareto"].to_numpy() == pareto_mask(
             t.loc[idx, ["tow_tension_n", "attenuation_db", "body_pitch_atr_deg"]].to_numpy(),
             ["min", "max", "min"])).all(), g
-    for row in t.iloc[[0, 9]].to_dict("records"):  # same function, same numbers as a single run
-        keys = ["tow.speed", "wave_section.pairs_per_wave", "wave_section.length"]
-        single = case_summary("baseline", [*SHORT, *(f"{k}={row[k]}" for k in keys)])
-        for k, v in single.items():
-            if k != "wall_time_s":
-                assert row[k] == pytest.approx(v, rel=1e-12, abs=1e-12, nan_ok=True), k
-    row = t.iloc[-1].to_dict()  # and as `trialkit sim --json` of that case (a continuous length)
+    doc = res.to_json()
+    assert doc["mode"] == "optimize" and doc["search"]["seed"] == 3
+    assert doc["search"]["budget_per_group"] == 12 and len(doc["cases"]) == 24
+    assert [c for g, c, n in res.front_counts()] == [12, 12]
+
+
+def test_optimize_rows_equal_single_sim_runs(tmp_path):
+    from trialkit.sweep import sweep
+
+    keys = ["wave_section.pairs_per_wave", "wave_section.length", "tow.speed"]
+    res = sweep("baseline", [*SEARCH[:2], "tow.speed=1.0"], sets=SHORT, optimize=True, budget=5, seed=3,
+                workers=1)
+    t = res.table
+    assert len(t) == 5 and t["round"].tolist() == [0, 0, 0, 0, 1]
+    row = t.iloc[-1].to_dict()  # a perturbation: the same function, the same numbers
+    single = case_summary("baseline", [*SHORT, *(f"{k}={row[k]}" for k in keys)])
+    for k, v in single.items():
+        if k != "wall_time_s":
+            assert row[k] == pytest.approx(v, rel=1e-12, abs=1e-12, nan_ok=True), k
+    row = t.iloc[0].to_dict()  # and a Sobol case as `trialkit sim --json` of it (a continuous length)
     s = CliRunner().invoke(main, ["sim", "baseline", "--out", str(tmp_path / "run"), "--json",
                                   *[a for k in keys for a in ("--set", f"{k}={row[k]}")],
                                   *[a for x in SHORT for a in ("--set", x)]])
@@ -220,8 +244,6 @@ def test_optimize_rows_equal_case_summary_and_are_reproducible(tmp_path):
     for k, v in json.loads(s.output).items():
         if k in ("tow_tension_n", "attenuation_db", "body_pitch_atr_deg", "terminal_depth_m"):
             assert row[k] == pytest.approx(v, rel=1e-12, abs=1e-12), k
-    doc = res.to_json()
-    assert doc["mode"] == "optimize" and doc["search"]["budget_per_group"] == 5 and doc["search"]["seed"] == 3
 
 
 @pytest.mark.parametrize("args, says", [
