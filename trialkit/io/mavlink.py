@@ -816,21 +816,24 @@ def _anon(n: int, dtype: Any) -> np.ndarray:
 class _BufferPool:
     """Column buffers handed back by the consumer for reuse by later windows (thread-safe).
 
-    ``max_sets``: at most this many buffer sets are out at once; :meth:`take` then waits (up to
-    ``wait`` [s], then allocates anyway: never a deadlock) for the consumer to give one back.
-    The reader uses one: the decoder scans the next window (into its record arrays, not these
-    buffers) while the consumer writes the last one, and only then gathers into the set it gets
-    back; the decoder is the slower side, so it rarely waits, and a file costs the fresh pages
-    of one set whatever the threads' timing (unbounded, a second set was faulted in on about
-    half the runs: +3.4k page faults, ~5 ms CPU on the 1 M-message benchmark).
+    ``max_sets``: at most this many buffer sets are out at once; :meth:`take` then waits for the
+    consumer to give one back, or for :meth:`close` (after which it allocates): the consumer
+    closes the pool when it stops, so a waiting decoder is never left hanging. (A wait with a
+    timeout instead would let sets pile up whenever the writer is held up for longer, e.g. by
+    the kernel's dirty-page writeback.) The reader uses one set: the decoder scans the next
+    window (into its record arrays, not these buffers) while the consumer writes the last one,
+    and only then gathers into the set it gets back; the decoder is the slower side, so it
+    rarely waits, and a file costs the fresh pages of one set whatever the threads' timing
+    (unbounded, a second set was faulted in on about half the runs: +3.4k page faults, ~5 ms
+    CPU on the 1 M-message benchmark).
     """
 
-    def __init__(self, anon: bool = True, max_sets: int | None = None, wait: float = 1.0) -> None:
+    def __init__(self, anon: bool = True, max_sets: int | None = None) -> None:
         self._free: collections.deque[tuple[np.ndarray, np.ndarray, np.ndarray]] = (
             collections.deque())
         self._new = _anon if anon else (lambda n, dt: np.empty(int(n), dtype=dt))
         self._max = max_sets
-        self._wait = wait
+        self._closed = False
         self._out = 0
         self._cv = threading.Condition()
 
@@ -838,7 +841,7 @@ class _BufferPool:
         """(out_buf ≥ nbytes uint8, t/usec ≥ rows × 8 bytes each, header ≥ rows × 3 uint8)."""
         with self._cv:
             if self._max is not None and not self._free and self._out >= self._max:
-                self._cv.wait_for(lambda: bool(self._free), timeout=self._wait)
+                self._cv.wait_for(lambda: bool(self._free) or self._closed)
             b = self._free.popleft() if self._free else None
             self._out += 1
         if b is None or b[0].shape[0] < nbytes or b[1].shape[0] < rows:
@@ -853,6 +856,12 @@ class _BufferPool:
             self._free.append(b)
             self._out -= 1
             self._cv.notify()
+
+    def close(self) -> None:
+        """Stop waiting: :meth:`take` allocates from now on (the consumer gives nothing back)."""
+        with self._cv:
+            self._closed = True
+            self._cv.notify_all()
 
 
 def _emit_window(d: Dialect, buf: np.ndarray, off: np.ndarray, ids: np.ndarray,
@@ -1041,18 +1050,23 @@ class MavlinkReader:
         sha = hashlib.sha256() if getattr(sink, "wants_sha256", False) else None
         items = decode_blocks(path, dialect, block_bytes=block, _pool=pool, _sha256=sha,
                               _usec=False)
-        for item in _pipelined(_tables(items)):
-            tag = item[0]
-            if tag == "release":  # the window's rows are written (Parquet copied them)
-                pool.give(item[1])
-            elif tag == "rows":
-                sink.append(item[1].name, item[2], item[1].units, required=True)
-            elif tag == "ledger":
-                sink.count(item[1], seen=item[2], kept=item[3], dropped=item[4])
-            elif tag == "skipped":
-                sink.skipped(item[1], item[2])
-            else:
-                accepted, nbytes = item[1], item[2]
+        pipe = _pipelined(_tables(items))
+        try:
+            for item in pipe:
+                tag = item[0]
+                if tag == "release":  # the window's rows are written (Parquet copied them)
+                    pool.give(item[1])
+                elif tag == "rows":
+                    sink.append(item[1].name, item[2], item[1].units, required=True)
+                elif tag == "ledger":
+                    sink.count(item[1], seen=item[2], kept=item[3], dropped=item[4])
+                elif tag == "skipped":
+                    sink.skipped(item[1], item[2])
+                else:
+                    accepted, nbytes = item[1], item[2]
+        finally:
+            pool.close()  # a decoder waiting for a buffer set goes on (and sees the stop)
+            pipe.close()
         if nbytes == 0:
             raise InputError(path, "offset 0",
                              "a MAVLink telemetry log; the file is empty (0 bytes)")
