@@ -5,7 +5,7 @@ in under a minute on this 2-core machine; the demo in under 3 minutes. Wall-cloc
 ``--repeat`` runs, each in a fresh process (so numba's cache load is counted, JIT compilation is not:
 one warm-up run first).
 
-``--optimize`` also times ``sweep --optimize`` at its default budget (40 cases) on pairs_per_wave
+``--optimize`` also times ``sweep --optimize`` at its default budget (64 cases) on pairs_per_wave
 4:16:2 × wave_section.length 12–30 m at 1.0 m/s, beside the 7 × 7 grid of the same space (length in
 3 m steps), and prints each one's front size (target: about a minute for the search).
 

@@ -45,8 +45,8 @@ def sweep_cmd(config: str, varies: tuple[str, ...], sets: tuple[str, ...], out: 
     Example (the paper's Tables 5-6 grid):
       trialkit sweep baseline --vary wave_section.pairs_per_wave=6:16:2 \\
           --vary tow.speed=0.3,0.5,1.0,1.5 --set tow.heave_amplitude=1 --out sweep
-    Example (a search, 40 cases per speed):
-      trialkit sweep baseline --optimize --budget 40 --seed 0 \\
+    Example (a search, 64 cases per speed):
+      trialkit sweep baseline --optimize --budget 64 --seed 0 \\
           --vary wave_section.pairs_per_wave=4:16:2 --vary wave_section.length=12.0:30 \\
           --vary tow.speed=0.5,1.0 --out search
     """

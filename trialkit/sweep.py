@@ -631,9 +631,11 @@ def _evaluate(runner: Any, config: str | Path, base_sets: Sequence[str],
     return runner.map(_case_worker, [(str(config), {"sets": s}) for s in sets])
 
 
-DEFAULT_BUDGET = 40
-"""Default ``--optimize`` budget: cases per group (about a minute for one speed of the baseline's
-140 s runs on a 2-core machine, ≈ 1.1 s of wall time per case plus the pool's start)."""
+DEFAULT_BUDGET = 64
+"""Default ``--optimize`` budget: cases per group. A baseline case (140 s simulated) costs ≈ 0.7 s of
+wall time on a 2-core machine with both cores busy, so one speed takes about a minute (48 s quiet,
+76 s with the machine shared); pairs_per_wave × wave_section.length at 64 cases gives a front at least
+as good as the 7 × 7 grid's."""
 
 
 def sweep(
