@@ -190,7 +190,8 @@ def _fake_case(config, sets):
     n, length = int(v["wave_section.pairs_per_wave"]), float(v["wave_section.length"])
     u = float(v["tow.speed"])
     return {"tow_tension_n": 150 * u + n + 0.01 * length, "attenuation_db": 40 + n * np.sqrt(length) / 4,
-            "body_pitch_atr_deg": 1 / length + 0.01 * n, "wall_time_s": 0.0}
+            "body_pitch_atr_deg": 1 / length + 0.01 * n, "worst_transmissibility": np.nan,
+            "nearest_mode_hz": np.nan, "wall_time_s": 0.0}
 
 
 def test_optimize_is_reproducible_per_speed_and_keeps_integers_and_bounds(tmp_path, monkeypatch):
@@ -221,6 +222,21 @@ def test_optimize_is_reproducible_per_speed_and_keeps_integers_and_bounds(tmp_pa
     assert doc["mode"] == "optimize" and doc["search"]["seed"] == 3
     assert doc["search"]["budget_per_group"] == 12 and len(doc["cases"]) == 24
     assert [c for g, c, n in res.front_counts()] == [12, 12]
+
+
+def test_optimize_cli_says_how_many_cases_and_how_many_on_the_front(tmp_path, monkeypatch):
+    from trialkit import sweep as sw
+
+    monkeypatch.setattr(sw, "case_summary", _fake_case)
+    r = CliRunner().invoke(main, ["sweep", "baseline", "--optimize", "--budget", "9", "--seed", "1",
+                                  *[a for v in SEARCH for a in ("--vary", v)], "--workers", "1",
+                                  "--out", str(tmp_path / "sw")])
+    assert r.exit_code == 0, r.output
+    t = pd.read_csv(tmp_path / "sw" / "sweep.csv")
+    n = t.groupby("tow.speed")["pareto"].sum()
+    assert (f"18 cases (searched, budget 9 per group, seed 1); tow.speed = 0.5: {n[0.5]} on the front of 9; "
+            f"tow.speed = 1.0: {n[1.0]} on the front of 9") in r.output
+    assert "Pareto-optimal cases" in r.output and "generated_by" in r.output
 
 
 def test_optimize_rows_equal_single_sim_runs(tmp_path):
