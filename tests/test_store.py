@@ -73,6 +73,26 @@ def test_derived_and_channel(tmp_path):
         tr2.stream("nope")
 
 
+def test_stream_names_by_unique_tail_with_hints(tmp_path):
+    with TrialWriter(tmp_path / "t") as w:
+        for src in ("glider", "body"):
+            s = w.source(src, None, "test")
+            s.append("ATTITUDE" if src == "glider" else "towed/imu", {"t": [0.0, 1.0], "v": [1.0, 2.0]},
+                     {"v": "m"})
+            s.append("HEARTBEAT", {"t": [0.0], "v": [0.0]}, {"v": ""})
+    tr = open_trial(tmp_path / "t")
+    assert tr.resolve("ATTITUDE") == tr.resolve("glider/ATTITUDE") == "glider/ATTITUDE"
+    assert tr.resolve("imu") == tr.resolve("towed/imu") == "body/towed/imu"
+    assert tr.stream("ATTITUDE")["v"].tolist() == [1.0, 2.0]
+    assert tr.channel("towed/imu:v")[1].tolist() == [1.0, 2.0]
+    with pytest.raises(InputError, match=r"matches 2 streams \(glider/HEARTBEAT, body/HEARTBEAT\)"):
+        tr.resolve("HEARTBEAT")
+    with pytest.raises(InputError, match="did you mean glider/ATTITUDE"):
+        tr.resolve("ATTITUD")
+    with pytest.raises(InputError, match="not in this trial"):
+        tr.resolve("TTITUDE/x")  # a tail must end on a whole name
+
+
 def test_info_cli(tmp_path):
     _write(tmp_path / "t")
     r = CliRunner().invoke(main, ["info", str(tmp_path / "t"), "--json"])

@@ -1134,6 +1134,7 @@ def attitude_from_trial(
                 if found else "no stream with gyro and accelerometer channels; name one with --imu "
                 "(and --gyro/--accel)"))
         imu_stream = found[0]
+    imu_stream = tr.resolve(imu_stream)
     info = tr.info(imu_stream)
     cols = list(info["columns"])
     cmap = channel_map(cols, gyro, accel, frame, stream=imu_stream)

@@ -338,7 +338,8 @@ class SegmentTable:
         for c in self.channels:
             unit = self._unit(c)
             _, du = units.display_scale(unit)
-            cols += [f"mean {c} ({du})", f"variance {c} ({du}²)" if du else f"variance {c}"]
+            sq = f"{du}²" if re.fullmatch(r"[^/^*· ]+", du or "") else f"({du})²"
+            cols += [f"mean {c} ({du})", f"variance {c} ({sq})" if du else f"variance {c}"]
         return cols
 
     def _unit(self, address: str) -> str:

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import contextlib
 import datetime as _dt
+import difflib
 import hashlib
 import json
 import math
@@ -604,15 +605,44 @@ class Trial:
         """Names of the derived streams (``attitude`` ...)."""
         return list(self.manifest.get("derived", {}))
 
+    def resolve(self, key: str) -> str:
+        """The full key of a stream named in full (``glider/ATTITUDE``), as derived
+        (``attitude``, ``derived/attitude``) or by a unique tail of its key (``ATTITUDE`` for
+        ``glider/ATTITUDE``, ``towed/imu`` for ``towed_body/towed/imu``).
+
+        Raises
+        ------
+        InputError
+            When no stream matches (naming the closest keys) or a tail matches several.
+        """
+        streams = self.manifest["streams"]
+        if key in streams:
+            return key
+        derived = self.manifest.get("derived", {})
+        if key.removeprefix("derived/") in derived:
+            return key.removeprefix("derived/")
+        tail = "/" + key.strip("/")
+        hits = [k for k in streams if k.endswith(tail)]
+        if len(hits) == 1:
+            return hits[0]
+        if hits:
+            raise InputError(self.path, f"stream {key!r}",
+                             f"matches {len(hits)} streams ({', '.join(hits)}); give the full key")
+        known = [*streams, *derived]
+        near = difflib.get_close_matches(key, known, n=3, cutoff=0.6) or [
+            k for k in known
+            if difflib.get_close_matches(key.rsplit("/", 1)[-1], [k.rsplit("/", 1)[-1]], cutoff=0.75)][:3]
+        hint = f"; did you mean {' or '.join(near)}?" if near else ""
+        listing = (", ".join(known) if len(known) <= 12
+                   else f"{len(known)} streams; `trialkit info {self.path}` lists them")
+        raise InputError(self.path, f"stream {key!r}",
+                         f"not in this trial{hint} (streams: {listing or 'none'})")
+
     def _entry(self, key: str) -> tuple[dict[str, Any], str]:
-        if key in self.manifest["streams"]:
-            return self.manifest["streams"][key], key
-        d = self.manifest.get("derived", {})
-        k = key.removeprefix("derived/")
-        if k in d:
-            return d[k], k
-        known = ", ".join(self.streams + self.derived) or "none"
-        raise InputError(self.path, f"stream {key!r}", f"not in this trial (streams: {known})")
+        k = self.resolve(key)
+        if k in self.manifest["streams"]:
+            return self.manifest["streams"][k], k
+        return self.manifest["derived"][k], k
 
     def info(self, key: str) -> dict[str, Any]:
         """The manifest entry of one stream (rows, t0, t1, time_base, columns with units)."""
