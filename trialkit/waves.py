@@ -162,6 +162,37 @@ def heave_parameters(
     return out
 
 
+ACCELERATION_FMIN_HZ = 0.04
+"""Default lower band edge [Hz] when heave comes from acceleration: below it the (2πf)⁻⁴ integrator
+only amplifies the accelerometer's drift, tilt and bias."""
+
+
+def acceleration_parameters(
+    accel: npt.ArrayLike,
+    fs: float,
+    *,
+    segment_s: float | None = None,
+    fmin: float = ACCELERATION_FMIN_HZ,
+    fmax: float = 0.58,
+) -> dict[str, float]:
+    """Wave parameters from a vertical acceleration record [m/s²] at ``fs`` [Hz].
+
+    The heave spectrum is the acceleration's Welch PSD divided by (2πf)⁴ [m²/Hz] at ``f ≥ fmin``
+    (zero below, where the double integral only amplifies drift and tilt errors). A per-bin
+    scaling keeps the estimate's degrees of freedom, so the result is :func:`heave_parameters`'
+    (Tp with its 90 % range, ``df_hz``, ``nperseg``, ``dof``). ``fmin`` must be > 0.
+    """
+    if not fmin > 0:
+        raise InputError(None, "--fmin", f"expected > 0 Hz to integrate acceleration, got {fmin}")
+    p = spectral.welch_psd(np.asarray(accel, dtype=np.float64), fs, segment_s=segment_s)
+    keep = p.f >= fmin
+    s = np.zeros_like(p.pxx)
+    s[keep] = p.pxx[keep] / (2.0 * np.pi * p.f[keep]) ** 4
+    out = wave_parameters(p.f, s, df=p.df, fmin=fmin, fmax=fmax, dof=p.dof)
+    out.update(df_hz=p.df, nperseg=float(p.nperseg), dof=p.dof)
+    return out
+
+
 # -- heave time series
 # ------------------------------------------------------------------------------
 def _fill_bad(x: FloatArray, bad: npt.NDArray[np.bool_], path: Path) -> FloatArray:
@@ -204,6 +235,12 @@ def read_datawell_raw(path: str | Path) -> dict[str, FloatArray]:
     return out
 
 
+TIME_COLUMNS = ("t", "time", "time_s", "seconds", "timestamp")
+"""Header names (before any ``[unit]``, lower case) :func:`read_heave` takes as the time column."""
+HEAVE_COLUMNS = ("heave", "z", "elevation", "eta", "displacement", "heave_m")
+"""Header names :func:`read_heave` takes as the heave column."""
+
+
 def read_heave(path: str | Path) -> tuple[FloatArray, FloatArray]:
     """Read a heave record as ``(t [s], heave [m])``, evenly sampled, positive up.
 
@@ -229,17 +266,8 @@ def read_heave(path: str | Path) -> tuple[FloatArray, FloatArray]:
     except (OSError, ValueError, pd.errors.ParserError) as e:
         raise InputError(p, None, f"expected a CSV with time and heave columns ({e})") from None
     cols = {units.split_header(str(c))[0].strip().lower(): c for c in df.columns}
-    tcol = next(
-        (cols[k] for k in ("t", "time", "time_s", "seconds", "timestamp") if k in cols), None
-    )
-    hcol = next(
-        (
-            cols[k]
-            for k in ("heave", "z", "elevation", "eta", "displacement", "heave_m")
-            if k in cols
-        ),
-        None,
-    )
+    tcol = next((cols[k] for k in TIME_COLUMNS if k in cols), None)
+    hcol = next((cols[k] for k in HEAVE_COLUMNS if k in cols), None)
     if tcol is None or hcol is None:
         raise InputError(
             p,
@@ -314,7 +342,10 @@ def read_datawell_his(path: str | Path) -> pd.DataFrame:
                 raise InputError(
                     p, f"line {i}", f"expected {len(HIS_COLUMNS)} comma-separated fields"
                 )
-            rec: dict[str, Any] = {"time": _utc(parts[0])}
+            try:
+                rec: dict[str, Any] = {"time": _utc(parts[0])}
+            except ValueError:
+                raise InputError(p, f"line {i}", f"expected an ISO-8601 time, got {parts[0]!r}") from None
             for k, v in zip(HIS_COLUMNS[1:], parts[1:], strict=False):
                 try:
                     rec[k] = float(v)
@@ -375,10 +406,15 @@ def read_ndbc_spectra(path: str | Path) -> list[WaveSpectrum]:
                 pairs = re.findall(r"([-\d.]+)\s*\(([\d.]+)\)", line)
                 if len(parts) < 6 or not pairs:
                     raise InputError(p, f"line {i}", "expected 'YY MM DD hh mm Sep_Freq S (f) ...'")
-                fr = np.array([float(b) for _, b in pairs])
-                s = np.array([float(a) for a, _ in pairs])
+                try:
+                    fr = np.array([float(b) for _, b in pairs])
+                    s = np.array([float(a) for a, _ in pairs])
+                    when = _ndbc_time(parts, True)
+                except ValueError:
+                    raise InputError(p, f"line {i}",
+                                     "expected 'YY MM DD hh mm Sep_Freq S (f) ...' numbers") from None
                 s[s >= 999] = np.nan
-                out.append(WaveSpectrum(_ndbc_time(parts, True), fr, s, _bin_widths(fr), {}))
+                out.append(WaveSpectrum(when, fr, s, _bin_widths(fr), {}))
         else:  # historical: header 'YY MM DD hh [mm] f1 f2 ...'
             hp = header.lstrip("#").split()
             n_time = 5 if len(hp) > 4 and hp[4].lower() == "mm" else 4
@@ -393,9 +429,13 @@ def read_ndbc_spectra(path: str | Path) -> list[WaveSpectrum]:
                 parts = line.split()
                 if len(parts) != n_time + len(fr):
                     raise InputError(p, f"line {i}", f"expected {n_time + len(fr)} fields")
-                s = np.array([float(x) for x in parts[n_time:]])
+                try:
+                    s = np.array([float(x) for x in parts[n_time:]])
+                    when = _ndbc_time(parts, n_time == 5)
+                except ValueError:
+                    raise InputError(p, f"line {i}", "expected a time and numeric densities") from None
                 s[s >= 999] = np.nan
-                out.append(WaveSpectrum(_ndbc_time(parts, n_time == 5), fr, s, dfw, {}))
+                out.append(WaveSpectrum(when, fr, s, dfw, {}))
     return out
 
 
@@ -407,11 +447,14 @@ def read_ndbc_summary(path: str | Path) -> pd.DataFrame:
         names = f.readline().lstrip("#").split()
         f.readline()
         rows = []
-        for line in f:
+        for i, line in enumerate(f, 3):
             if not line.strip() or line.startswith("#"):
                 continue
             parts = line.split()
-            rec: dict[str, Any] = {"time": _ndbc_time(parts, True)}
+            try:
+                rec: dict[str, Any] = {"time": _ndbc_time(parts, True)}
+            except (IndexError, ValueError):
+                raise InputError(p, f"line {i}", "expected 'YY MM DD hh mm WVHT ...'") from None
             for k, v in zip(names[5:], parts[5:], strict=False):
                 try:
                     rec[k] = float(v)
@@ -437,16 +480,19 @@ def read_spotter_csv(path: str | Path) -> list[WaveSpectrum]:
         )
     idx = [c[2:] for c in fcols]
     out = []
-    for _, row in df.iterrows():
-        fr = np.array([float(row[f"f_{i}"]) for i in idx])
-        dfw = np.array([float(row[f"df_{i}"]) for i in idx])
-        s = np.array([float(row[f"varianceDensity_{i}"]) for i in idx])
-        rep = {
-            "hm0_m": float(row["Significant Wave Height (m)"]),
-            "tp_s": float(row["Peak Period (s)"]),
-            "tm01_s": float(row["Mean Period (s)"]),
-        }
-        t = _dt.datetime.fromtimestamp(float(row["Epoch Time"]), _dt.UTC)
+    for n, (_, row) in enumerate(df.iterrows(), 2):
+        try:
+            fr = np.array([float(row[f"f_{i}"]) for i in idx])
+            dfw = np.array([float(row[f"df_{i}"]) for i in idx])
+            s = np.array([float(row[f"varianceDensity_{i}"]) for i in idx])
+            rep = {
+                "hm0_m": float(row["Significant Wave Height (m)"]),
+                "tp_s": float(row["Peak Period (s)"]),
+                "tm01_s": float(row["Mean Period (s)"]),
+            }
+            t = _dt.datetime.fromtimestamp(float(row["Epoch Time"]), _dt.UTC)
+        except (KeyError, ValueError, OverflowError) as e:
+            raise InputError(p, f"row {n}", f"expected numeric Spotter columns ({e})") from None
         out.append(WaveSpectrum(t, fr, s, dfw, rep))
     return out
 
@@ -472,9 +518,157 @@ def read_datawell_spt(path: str | Path) -> WaveSpectrum:
     )
 
 
+# -- file kinds
+# --------------------------------------------------------------------------------------
+_HEAD_BYTES = 64 * 1024
+_ISO_Z = re.compile(r"^\d{4}-\d{2}-\d{2}T\d{2}:\d{2}(:\d{2}(\.\d*)?)?Z?$")
+_NUM_RE = re.compile(r"^[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
+
+
+def _is_num(x: str) -> bool:
+    return bool(_NUM_RE.match(x.strip()))
+
+
+def _lines(head: str, n: int) -> list[str]:
+    return [ln.strip() for ln in head.splitlines()[: n + 1] if ln.strip()][:n]
+
+
+def _sniff_raw(head: str) -> tuple[bool, str]:
+    rows = [ln.split(",") for ln in _lines(head, 20)]
+    ok = bool(rows) and all(len(r) in (2, 4) and all(re.fullmatch(r"\s*-?\d+\s*", x) for x in r)
+                            for r in rows)
+    return ok, "expected rows of integers 'status, heave, north, west'"
+
+
+def _sniff_his(head: str) -> tuple[bool, str]:
+    rows = [ln.split(",") for ln in _lines(head, 5)]
+    ok = bool(rows) and all(len(r) >= 6 and _ISO_Z.match(r[0].strip()) and _is_num(r[1]) for r in rows)
+    return ok, "expected rows 'ISO time, Tp, Dir_p, Spr_p, Tz, Hm0 ...'"
+
+
+def _sniff_hiw(head: str) -> tuple[bool, str]:
+    rows = [ln.split(",") for ln in _lines(head, 5)]
+    ok = bool(rows) and all(len(r) >= 6 and _ISO_Z.match(r[0].strip()) and r[1].strip().endswith("%")
+                            for r in rows)
+    return ok, "expected rows 'ISO time, quality %, Hmax ...'"
+
+
+def _sniff_spt(head: str) -> tuple[bool, str]:
+    ls = _lines(head, 14)
+    ok = (len(ls) >= 14 and all(_is_num(x) for x in ls[:12])
+          and all(len(r.split(",")) >= 2 and all(_is_num(v) for v in r.split(",")) for r in ls[12:]))
+    return ok, "expected 12 single-number header lines, then 'f, S/Smax, ...' rows"
+
+
+def _sniff_data_spec(head: str) -> tuple[bool, str]:
+    first = (_lines(head, 1) or [""])[0]
+    return "Sep_Freq" in first, "expected an NDBC header '#YY MM DD hh mm Sep_Freq ...'"
+
+
+def _sniff_ndbc_spec(head: str) -> tuple[bool, str]:
+    first = (_lines(head, 1) or [""])[0].lstrip("#").split()
+    ok = first[:6] == ["YY", "MM", "DD", "hh", "mm", "WVHT"]
+    return ok, "expected an NDBC header '#YY MM DD hh mm WVHT ...'"
+
+
+def _sniff_ndbc_hist(head: str) -> tuple[bool, str]:
+    first = (_lines(head, 1) or [""])[0].lstrip("#").split()
+    n = 5 if len(first) > 4 and first[4].lower() == "mm" else 4
+    ok = ([x.upper() for x in first[:4]] in (["YY", "MM", "DD", "HH"], ["YYYY", "MM", "DD", "HH"])
+          and len(first) > n + 1 and all(_is_num(x) for x in first[n:]))
+    return ok, "expected an NDBC header 'YY MM DD hh f1 f2 ...'"
+
+
+def _header_names(head: str) -> list[str]:
+    first = (_lines(head, 1) or [""])[0]
+    sep = ";" if first.count(";") > first.count(",") else ","
+    return [units.split_header(c.strip())[0].strip() for c in first.split(sep)]
+
+
+def _sniff_spotter(head: str) -> tuple[bool, str]:
+    names = set(_header_names(head))
+    ok = {"f_0", "df_0", "varianceDensity_0", "Epoch Time", "Significant Wave Height"} <= names
+    return ok, ("expected Spotter columns 'Epoch Time', 'Significant Wave Height', f_0, df_0, "
+                "varianceDensity_0")
+
+
+def _sniff_heave_csv(head: str) -> tuple[bool, str]:
+    names = {n.lower() for n in _header_names(head)}
+    ok = bool(names & set(TIME_COLUMNS)) and bool(names & set(HEAVE_COLUMNS))
+    return ok, (f"expected a time ({'/'.join(TIME_COLUMNS[:2])}) and a heave "
+                f"({'/'.join(HEAVE_COLUMNS[:3])}) column")
+
+
+@dataclass(frozen=True)
+class WaveFileKind:
+    """One wave-file format: its name, the suffixes it usually has (a hint only), what it is."""
+
+    name: str
+    suffixes: tuple[str, ...]
+    description: str
+    sniff: Any  # Callable[[str], tuple[bool, str]]
+
+
+WAVE_FILE_KINDS: tuple[WaveFileKind, ...] = (
+    WaveFileKind("datawell_raw", (".raw",), "Datawell Waverider raw displacements", _sniff_raw),
+    WaveFileKind("datawell_his", (".his",), "Datawell Waverider spectral summary", _sniff_his),
+    WaveFileKind("datawell_hiw", (".hiw",), "Datawell Waverider time-domain wave statistics", _sniff_hiw),
+    WaveFileKind("datawell_spt", (".spt",), "Datawell spectrum", _sniff_spt),
+    WaveFileKind("ndbc_data_spec", (".data_spec",), "NDBC realtime spectral density", _sniff_data_spec),
+    WaveFileKind("ndbc_spec", (".spec",), "NDBC realtime spectral summary", _sniff_ndbc_spec),
+    WaveFileKind("ndbc_historical", (".txt", ".gz"), "NDBC historical spectral density", _sniff_ndbc_hist),
+    WaveFileKind("spotter_csv", (".csv",), "Sofar Spotter spectra CSV", _sniff_spotter),
+    WaveFileKind("heave_csv", (".csv", ".txt"), "heave time series CSV", _sniff_heave_csv),
+)
+"""Wave-file kinds in detection order (:func:`detect_wave_file`)."""
+
+
+def detect_wave_file(path: str | Path) -> WaveFileKind:
+    """The kind of a wave file from its first 64 KiB (gzip undone); the suffix only orders the tries.
+
+    Raises
+    ------
+    InputError
+        When the file is missing, empty, a folder, or no kind recognises it (each kind's reason named).
+    """
+    p = Path(path)
+    if not p.exists():
+        raise InputError(p, None, "no such file")
+    if p.is_dir():
+        raise InputError(p, None,
+                         "is a folder; expected wave files (.raw, .his, .spt, .data_spec, .spec, .csv)")
+    try:
+        with open(p, "rb") as f:
+            raw = f.read(_HEAD_BYTES)
+        if raw[:2] == b"\x1f\x8b":
+            with gzip.open(p, "rb") as g:
+                raw = g.read(_HEAD_BYTES)
+    except (OSError, EOFError) as e:
+        raise InputError(p, None, f"unreadable ({e})") from None
+    if not raw.strip():
+        raise InputError(p, "offset 0", "empty file; expected a wave file")
+    head = raw.decode("utf-8", errors="replace")
+    suffixes = [x.lower() for x in p.suffixes[-2:]]
+    ordered = sorted(WAVE_FILE_KINDS, key=lambda k: not any(x in k.suffixes for x in suffixes))
+    reasons = []
+    for k in ordered:
+        ok, why = k.sniff(head)
+        if ok:
+            return k
+        reasons.append(f"{k.name}: {why}")
+    raise InputError(p, None, "not a wave file trialkit reads (" + "; ".join(reasons) + ")")
+
+
 __all__ = [
+    "ACCELERATION_FMIN_HZ",
+    "HEAVE_COLUMNS",
+    "TIME_COLUMNS",
     "WAVERIDER_FS",
+    "WAVE_FILE_KINDS",
+    "WaveFileKind",
     "WaveSpectrum",
+    "acceleration_parameters",
+    "detect_wave_file",
     "heave_parameters",
     "raw_start_time",
     "read_datawell_his",
