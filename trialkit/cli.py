@@ -35,6 +35,7 @@ COMMANDS: dict[str, str] = {
     "calibrate": "trialkit.cli_calibrate:calibrate_cmd",
     "compare": "trialkit.cli_calibrate:compare_cmd",
     "sweep": "trialkit.cli_sweep:sweep_cmd",
+    "waves": "trialkit.cli_waves:waves_cmd",
     "demo": "trialkit.demo:demo_cmd",
 }
 
