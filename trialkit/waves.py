@@ -534,7 +534,7 @@ def _lines(head: str, n: int) -> list[str]:
 
 
 def _sniff_raw(head: str) -> tuple[bool, str]:
-    rows = [ln.split(",") for ln in _lines(head, 20)]
+    rows = [ln.split(",") for ln in _lines(head, 3)]
     ok = bool(rows) and all(len(r) in (2, 4) and all(re.fullmatch(r"\s*-?\d+\s*", x) for x in r)
                             for r in rows)
     return ok, "expected rows of integers 'status, heave, north, west'"
