@@ -283,41 +283,57 @@ def _crc_tables() -> np.ndarray:
 _CRC16 = _crc_tables()
 
 
+@numba.njit(inline="always")
+def _x25_step8(crc, buf, i, t0, t1, t2, t3, t4, t5, t6, t7):  # pragma: no cover - jitted
+    """Eight bytes ``buf[i:i+8]`` into the CRC (slicing-by-8: the CRC's 16 bits fold into the first
+    two bytes, the eight table lookups are independent of each other)."""
+    x = crc ^ (np.uint64(buf[i]) | (np.uint64(buf[i + np.uint64(1)]) << np.uint64(8)))
+    return np.uint64(t7[x & np.uint64(0xFF)] ^ t6[x >> np.uint64(8)] ^ t5[buf[i + np.uint64(2)]]
+                     ^ t4[buf[i + np.uint64(3)]] ^ t3[buf[i + np.uint64(4)]]
+                     ^ t2[buf[i + np.uint64(5)]] ^ t1[buf[i + np.uint64(6)]]
+                     ^ t0[buf[i + np.uint64(7)]])
+
+
+@numba.njit(inline="always")
+def _x25_step4(crc, buf, i, t0, t1, t2, t3):  # pragma: no cover - jitted
+    """Four bytes ``buf[i:i+4]`` into the CRC (slicing-by-4)."""
+    x = crc ^ (np.uint64(buf[i]) | (np.uint64(buf[i + np.uint64(1)]) << np.uint64(8)))
+    return np.uint64(t3[x & np.uint64(0xFF)] ^ t2[x >> np.uint64(8)] ^ t1[buf[i + np.uint64(2)]]
+                     ^ t0[buf[i + np.uint64(3)]])
+
+
+@numba.njit(inline="always")
+def _x25_step1(crc, byte, t0):  # pragma: no cover - jitted
+    """One byte into the CRC (the table-driven X.25 step)."""
+    return (crc >> np.uint64(8)) ^ np.uint64(t0[(crc ^ np.uint64(byte)) & np.uint64(0xFF)])
+
+
+@numba.njit(inline="always")
+def _x25_tail(crc, buf, i, end, extra, t0, t1, t2, t3):  # pragma: no cover - jitted
+    """The last < 8 bytes ``buf[i:end]`` and the ``extra`` byte; the finished CRC."""
+    if i + np.uint64(4) <= end:
+        crc = _x25_step4(crc, buf, i, t0, t1, t2, t3)
+        i += np.uint64(4)
+    while i < end:
+        crc = _x25_step1(crc, buf[i], t0)
+        i += np.uint64(1)
+    return np.int64(_x25_step1(crc, extra, t0))
+
+
 @numba.njit(cache=True, nogil=True)
 def _x25(buf: np.ndarray, start: int, stop: int, extra: int) -> int:  # pragma: no cover - jitted
     """X.25 CRC of ``buf[start:stop]`` followed by the byte ``extra`` (the message's crc_extra)."""
     # unsigned indices throughout: numba skips its negative-index wraparound on each lookup
-    t0 = _CRC16[0]
-    t1 = _CRC16[1]
-    t2 = _CRC16[2]
-    t3 = _CRC16[3]
-    t4 = _CRC16[4]
-    t5 = _CRC16[5]
-    t6 = _CRC16[6]
-    t7 = _CRC16[7]
-    ff = np.uint64(0xFF)
+    t0, t1, t2, t3, t4, t5, t6, t7 = (_CRC16[0], _CRC16[1], _CRC16[2], _CRC16[3], _CRC16[4],
+                                      _CRC16[5], _CRC16[6], _CRC16[7])
     u8 = np.uint64(8)
     crc = np.uint64(0xFFFF)
     i = np.uint64(start)
     end = np.uint64(stop)
-    # 8 bytes a step: the CRC's 16 bits fold into the first two, the eight table lookups are
-    # independent of each other (half the loop-carried latency per byte of slicing-by-4)
     while i + u8 <= end:
-        x = crc ^ (np.uint64(buf[i]) | (np.uint64(buf[i + np.uint64(1)]) << u8))
-        crc = np.uint64(t7[x & ff] ^ t6[x >> u8] ^ t5[buf[i + np.uint64(2)]]
-                        ^ t4[buf[i + np.uint64(3)]] ^ t3[buf[i + np.uint64(4)]]
-                        ^ t2[buf[i + np.uint64(5)]] ^ t1[buf[i + np.uint64(6)]]
-                        ^ t0[buf[i + np.uint64(7)]])
+        crc = _x25_step8(crc, buf, i, t0, t1, t2, t3, t4, t5, t6, t7)
         i += u8
-    if i + np.uint64(4) <= end:
-        x = crc ^ (np.uint64(buf[i]) | (np.uint64(buf[i + np.uint64(1)]) << u8))
-        crc = np.uint64(t3[x & ff] ^ t2[x >> u8] ^ t1[buf[i + np.uint64(2)]]
-                        ^ t0[buf[i + np.uint64(3)]])
-        i += np.uint64(4)
-    while i < end:
-        crc = (crc >> u8) ^ np.uint64(t0[(crc ^ np.uint64(buf[i])) & ff])
-        i += np.uint64(1)
-    return np.int64((crc >> u8) ^ np.uint64(t0[(crc ^ np.uint64(extra)) & ff]))
+    return _x25_tail(crc, buf, i, end, extra, t0, t1, t2, t3)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -327,18 +343,9 @@ def _x25_pair(buf: np.ndarray, a: int, a_stop: int, a_extra: int, b: int, b_stop
     ``b_extra``, computed side by side: the two dependency chains interleave, so the CPU works
     on both at once (one CRC alone mostly waits on its table lookups). Same steps as
     :func:`_x25`."""
-    t0 = _CRC16[0]
-    t1 = _CRC16[1]
-    t2 = _CRC16[2]
-    t3 = _CRC16[3]
-    t4 = _CRC16[4]
-    t5 = _CRC16[5]
-    t6 = _CRC16[6]
-    t7 = _CRC16[7]
-    ff = np.uint64(0xFF)
+    t0, t1, t2, t3, t4, t5, t6, t7 = (_CRC16[0], _CRC16[1], _CRC16[2], _CRC16[3], _CRC16[4],
+                                      _CRC16[5], _CRC16[6], _CRC16[7])
     u8 = np.uint64(8)
-    u4 = np.uint64(4)
-    u1 = np.uint64(1)
     i = np.uint64(a)
     j = np.uint64(b)
     ie = np.uint64(a_stop)
@@ -346,52 +353,31 @@ def _x25_pair(buf: np.ndarray, a: int, a_stop: int, a_extra: int, b: int, b_stop
     ca = np.uint64(0xFFFF)
     cb = np.uint64(0xFFFF)
     while i + u8 <= ie and j + u8 <= je:
-        x = ca ^ (np.uint64(buf[i]) | (np.uint64(buf[i + u1]) << u8))
-        y = cb ^ (np.uint64(buf[j]) | (np.uint64(buf[j + u1]) << u8))
-        ca = np.uint64(t7[x & ff] ^ t6[x >> u8] ^ t5[buf[i + np.uint64(2)]]
-                       ^ t4[buf[i + np.uint64(3)]] ^ t3[buf[i + u4]]
-                       ^ t2[buf[i + np.uint64(5)]] ^ t1[buf[i + np.uint64(6)]]
-                       ^ t0[buf[i + np.uint64(7)]])
-        cb = np.uint64(t7[y & ff] ^ t6[y >> u8] ^ t5[buf[j + np.uint64(2)]]
-                       ^ t4[buf[j + np.uint64(3)]] ^ t3[buf[j + u4]]
-                       ^ t2[buf[j + np.uint64(5)]] ^ t1[buf[j + np.uint64(6)]]
-                       ^ t0[buf[j + np.uint64(7)]])
+        ca = _x25_step8(ca, buf, i, t0, t1, t2, t3, t4, t5, t6, t7)
+        cb = _x25_step8(cb, buf, j, t0, t1, t2, t3, t4, t5, t6, t7)
         i += u8
         j += u8
     # the longer frame's rest (at most one of the two loops runs), then both tails
     while i + u8 <= ie:
-        x = ca ^ (np.uint64(buf[i]) | (np.uint64(buf[i + u1]) << u8))
-        ca = np.uint64(t7[x & ff] ^ t6[x >> u8] ^ t5[buf[i + np.uint64(2)]]
-                       ^ t4[buf[i + np.uint64(3)]] ^ t3[buf[i + u4]]
-                       ^ t2[buf[i + np.uint64(5)]] ^ t1[buf[i + np.uint64(6)]]
-                       ^ t0[buf[i + np.uint64(7)]])
+        ca = _x25_step8(ca, buf, i, t0, t1, t2, t3, t4, t5, t6, t7)
         i += u8
     while j + u8 <= je:
-        y = cb ^ (np.uint64(buf[j]) | (np.uint64(buf[j + u1]) << u8))
-        cb = np.uint64(t7[y & ff] ^ t6[y >> u8] ^ t5[buf[j + np.uint64(2)]]
-                       ^ t4[buf[j + np.uint64(3)]] ^ t3[buf[j + u4]]
-                       ^ t2[buf[j + np.uint64(5)]] ^ t1[buf[j + np.uint64(6)]]
-                       ^ t0[buf[j + np.uint64(7)]])
+        cb = _x25_step8(cb, buf, j, t0, t1, t2, t3, t4, t5, t6, t7)
         j += u8
-    if i + u4 <= ie:
-        x = ca ^ (np.uint64(buf[i]) | (np.uint64(buf[i + u1]) << u8))
-        ca = np.uint64(t3[x & ff] ^ t2[x >> u8] ^ t1[buf[i + np.uint64(2)]]
-                       ^ t0[buf[i + np.uint64(3)]])
-        i += u4
-    if j + u4 <= je:
-        y = cb ^ (np.uint64(buf[j]) | (np.uint64(buf[j + u1]) << u8))
-        cb = np.uint64(t3[y & ff] ^ t2[y >> u8] ^ t1[buf[j + np.uint64(2)]]
-                       ^ t0[buf[j + np.uint64(3)]])
-        j += u4
-    while i < ie:
-        ca = (ca >> u8) ^ np.uint64(t0[(ca ^ np.uint64(buf[i])) & ff])
-        i += u1
-    while j < je:
-        cb = (cb >> u8) ^ np.uint64(t0[(cb ^ np.uint64(buf[j])) & ff])
-        j += u1
-    ra = np.int64((ca >> u8) ^ np.uint64(t0[(ca ^ np.uint64(a_extra)) & ff]))
-    rb = np.int64((cb >> u8) ^ np.uint64(t0[(cb ^ np.uint64(b_extra)) & ff]))
-    return ra, rb
+    # both tails side by side too
+    if i + np.uint64(4) <= ie:
+        ca = _x25_step4(ca, buf, i, t0, t1, t2, t3)
+        i += np.uint64(4)
+    if j + np.uint64(4) <= je:
+        cb = _x25_step4(cb, buf, j, t0, t1, t2, t3)
+        j += np.uint64(4)
+    while i < ie and j < je:
+        ca = _x25_step1(ca, buf[i], t0)
+        cb = _x25_step1(cb, buf[j], t0)
+        i += np.uint64(1)
+        j += np.uint64(1)
+    return (_x25_tail(ca, buf, i, ie, a_extra, t0, t1, t2, t3),
+            _x25_tail(cb, buf, j, je, b_extra, t0, t1, t2, t3))
 
 
 @numba.njit(cache=True, nogil=True)
