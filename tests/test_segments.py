@@ -290,3 +290,15 @@ def test_interval_intersection_properties(a, b):
 
     brute = np.count_nonzero(inside(ia) & inside(ib)) * 0.1
     assert sum(hi - lo for lo, hi, _ in out) == pytest.approx(brute, abs=0.1 * (len(ia) + len(ib)) + 0.2)
+
+
+def test_cli_auto_set_changes_the_rule(trial):
+    """--auto-set reaches find_stationary (and shows in --json's rule); bad keys get one line."""
+    r = CliRunner().invoke(main, ["segments", str(trial.path), "--auto", "1", "--auto-set", "block_s=120",
+                                  "--auto-set", "min_duration_s=900", "--json"])
+    assert r.exit_code == 0, r.output
+    rule = json.loads(r.output)["auto"]["rule"]
+    assert rule["block_s"] == pytest.approx(120) and rule["min_duration_s"] == 900
+    for bad in ["bogus=1", "block_s=-3", "trend_tol=x", "block_s"]:
+        r = CliRunner().invoke(main, ["segments", str(trial.path), "--auto", "1", "--auto-set", bad])
+        assert r.exit_code == 1 and len(r.stderr.strip().splitlines()) == 1 and "--auto-set" in r.stderr

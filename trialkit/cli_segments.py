@@ -9,6 +9,28 @@ import click
 from .cli import comma_list, emit_json, friendly, json_option, overwrite_option, progress
 from .errors import InputError
 
+AUTO_KEYS = ("block_s", "min_duration_s", "mean_tol", "var_tol", "trend_tol", "gap_factor")
+"""The settings of :func:`trialkit.segments.find_stationary` that ``--auto-set`` may change."""
+
+
+def auto_options(sets: tuple[str, ...]) -> dict[str, float]:
+    """``--auto-set KEY=VALUE`` items as keyword arguments of the --auto rule (positive numbers)."""
+    out: dict[str, float] = {}
+    for item in sets:
+        key, sep, val = item.partition("=")
+        key = key.strip()
+        if not sep or key not in AUTO_KEYS:
+            raise InputError(None, f"--auto-set {item!r}",
+                             f"expected KEY=VALUE with KEY one of {', '.join(AUTO_KEYS)}")
+        try:
+            v = float(val)
+        except ValueError:
+            raise InputError(None, f"--auto-set {item!r}", "expected a number") from None
+        if not 0 < v < float("inf"):
+            raise InputError(None, f"--auto-set {item!r}", "expected a positive finite number")
+        out[key] = v
+    return out
+
 
 @click.command("segments")
 @click.argument("trial", type=click.Path())
@@ -17,6 +39,9 @@ from .errors import InputError
                    "(repeatable).")
 @click.option("--auto", "auto", type=click.IntRange(min=1), metavar="N",
               help="Add the N longest stretches stationary in every channel.")
+@click.option("--auto-set", "auto_sets", multiple=True, metavar="KEY=VALUE",
+              help="A setting of the --auto rule (repeatable): block_s, min_duration_s, mean_tol, "
+                   "var_tol, trend_tol, gap_factor.")
 @click.option("--channels", multiple=True, metavar="STREAM:CHANNEL,...",
               help="Channels to analyse, comma-separated or repeated "
                    "[default: attitude:pitch,attitude:roll].")
@@ -39,7 +64,8 @@ from .errors import InputError
 @click.option("--markdown", "as_md", is_flag=True, help="Print the table as Markdown.")
 @json_option
 @friendly
-def segments_cmd(trial: str, segments: tuple[str, ...], auto: int | None, channels: tuple[str, ...],
+def segments_cmd(trial: str, segments: tuple[str, ...], auto: int | None, auto_sets: tuple[str, ...],
+                 channels: tuple[str, ...],
                  input_: str | None, output: str | None, psd_seconds: float | None,
                  excitation: float | None, fmin: float, n_harmonics: int, atr_window: float | None,
                  as_csv: bool, as_md: bool, as_json: bool) -> None:
@@ -68,6 +94,7 @@ def segments_cmd(trial: str, segments: tuple[str, ...], auto: int | None, channe
                                    input=input_, output=output, psd_seconds=psd_seconds,
                                    excitation_hz=excitation, n_harmonics=n_harmonics,
                                    atr_window_s=atr_window, fmin_hz=fmin,
+                                   auto_options=auto_options(auto_sets),
                                    on_segment=lambda _r: bar.update(1))
     if as_json:
         emit_json(table.to_json())
