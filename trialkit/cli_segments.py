@@ -148,6 +148,8 @@ def stability_cmd(coeffs: str | None, as_json: bool) -> None:
               help="Segments (as for `trialkit segments`).")
 @click.option("--auto", "auto", type=click.IntRange(min=1), metavar="N",
               help="Add the N longest stationary stretches.")
+@click.option("--auto-set", "auto_sets", multiple=True, metavar="KEY=VALUE",
+              help="A setting of the --auto rule (repeatable), as for `trialkit segments`.")
 @click.option("--channels", multiple=True, metavar="STREAM:CHANNEL,...",
               help="Channels, comma-separated or repeated [default: attitude:pitch,attitude:roll].")
 @click.option("--input", "input_", metavar="STREAM:CHANNEL", help="Transmissibility input.")
@@ -160,7 +162,8 @@ def stability_cmd(coeffs: str | None, as_json: bool) -> None:
 @json_option
 @friendly
 def report_cmd(trial: str, out: str, run: str | None, segments: tuple[str, ...],
-               auto: int | None, channels: tuple[str, ...], input_: str | None, output: str | None,
+               auto: int | None, auto_sets: tuple[str, ...], channels: tuple[str, ...],
+               input_: str | None, output: str | None,
                psd_seconds: float | None, fmin: float, overwrite: bool, as_json: bool) -> None:
     """Write one self-contained HTML report: tables, time histories, PSDs, ledger, provenance.
 
@@ -179,7 +182,7 @@ def report_cmd(trial: str, out: str, run: str | None, segments: tuple[str, ...],
     r = open_trial(run) if run else None
     info = write_report(t, dest, run=r, segments=list(segments), auto=auto,
                         channels=comma_list(channels), input=input_, output=output,
-                        psd_seconds=psd_seconds, fmin_hz=fmin)
+                        psd_seconds=psd_seconds, fmin_hz=fmin, auto_options=auto_options(auto_sets))
     if as_json:
         emit_json({"schema": "trialkit.report/1", **info})
     else:

@@ -290,6 +290,7 @@ def build_report(
     output: str | None = None,
     psd_seconds: float | None = None,
     fmin_hz: float = 0.0,
+    auto_options: dict[str, Any] | None = None,
     table: SegmentTable | None = None,
 ) -> str:
     """The report as one HTML string.
@@ -304,7 +305,7 @@ def build_report(
     extra_sections
         :class:`Section` objects or callables ``f(trial, run, table)`` returning sections, appended
         before the ledger (the hook for ``trialkit.compare``).
-    segments, auto, channels, input, output, psd_seconds, fmin_hz
+    segments, auto, channels, input, output, psd_seconds, fmin_hz, auto_options
         As :func:`trialkit.segments.segment_statistics` (ignored when ``table`` is given).
     table
         A ready :class:`~trialkit.segments.SegmentTable`.
@@ -323,7 +324,7 @@ def build_report(
             try:
                 table = segment_statistics(trial, list(segments or []), chans, auto=auto,
                                            input=input, output=output, psd_seconds=psd_seconds,
-                                           fmin_hz=fmin_hz)
+                                           fmin_hz=fmin_hz, auto_options=auto_options)
             except InputError as e:
                 if channels or input or output or segments or auto:
                     raise
