@@ -70,7 +70,8 @@ def info_text(trial: Trial) -> str:
     out = [f"trial {d['name']} at {d['trial']}", "sources:"]
     for s in d["sources"]:
         sha = s.get("sha256", "")[:12]
-        out.append(f"  {s['name']}: {s.get('format')} {s.get('path', '')} "
+        part = f" (part {s['part']})" if s.get("part") else ""
+        out.append(f"  {s['name']}{part}: {s.get('format')} {s.get('path', '')} "
                    f"({s.get('bytes', 0)} B, sha256 {sha}...), time base {s.get('time_base')}")
         for n in s.get("notes", []):
             out.append(f"      note: {n}")
@@ -89,7 +90,9 @@ def info_text(trial: Trial) -> str:
 @click.command("ingest")
 @click.argument("inputs", nargs=-1, required=True, type=click.Path())
 @click.option("--out", "out", required=True, type=click.Path(), help="Trial folder to create.")
-@click.option("--name", "names", multiple=True, help="Source name (one per input; default: file stem).")
+@click.option("--name", "names", multiple=True,
+              help="Source name: one per input, or one for all (the parts of one source, e.g. hourly "
+                   "logs in time order) [default: each file's stem].")
 @click.option("--format", "fmt", help="Force a reader: mavlink, dataflash, mcap or csv.")
 @click.option("--dialect", default="ardupilotmega", show_default=True, help="MAVLink dialect.")
 @click.option("--time-column", help="CSV: the time column (default: t, time, timestamp ...).")

@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from .errors import InputError
+from .errors import DataWarning, InputError
 from .io import detect, get_reader
 from .store import Trial, TrialWriter, open_trial
 
@@ -29,7 +30,11 @@ def ingest(
     out
         The Trial folder to create (atomically: it appears only once complete).
     name
-        Source name(s): one per input, default each file's stem. Streams are ``<source>/<name>``.
+        Source name(s), default each file's stem; streams are ``<source>/<name>``. One name per
+        input, or one name for all: inputs given the same name are the parts of one source (a
+        day of hourly logs, in time order), read onto the same streams, each listed with its own
+        sha256 in the manifest, the ledger summed over the parts. Parts share one format and
+        time base.
     format
         Force a reader (``mavlink``, ``dataflash``, ``mcap``, ``csv``) for every input.
     overwrite
@@ -46,21 +51,42 @@ def ingest(
     paths = [Path(p) for p in inputs]
     if not paths:
         raise InputError(None, "INPUT", "at least one input file")
+    explicit = name is not None
     if name is None:
         names = [p.stem for p in paths]
     elif isinstance(name, str):
-        names = [name] if len(paths) == 1 else [f"{name}_{p.stem}" for p in paths]
+        names = [name] * len(paths)
     else:
         names = list(name)
+        if len(names) == 1:
+            names = names * len(paths)
         if len(names) != len(paths):
-            raise InputError(None, "--name", f"one name per input ({len(paths)} inputs, {len(names)} names)")
+            raise InputError(None, "--name", f"one name per input, or one for all ({len(paths)} inputs, "
+                                             f"{len(names)} names)")
     readers = [get_reader(format) if format else detect(p) for p in paths]
+    seen: set[str] = set()
     with TrialWriter(out, overwrite=overwrite) as w:
         for p, n, r in zip(paths, names, readers, strict=True):
             if not p.is_file():
                 raise InputError(p, None, "no such file")
             # a reader that hashes the bytes it reads spares the writer a second pass over the file
-            sink = w.source(n, p, r.name, hashed_by_reader=getattr(r, "hashes_input", False))
+            sink = w.source(n, p, r.name, hashed_by_reader=getattr(r, "hashes_input", False),
+                            continues=explicit and n in seen)
+            seen.add(n)
             r.read(p, sink, **options)
         w.add_processing("ingest", inputs=[str(p) for p in paths], options=options)
-    return open_trial(out)
+    trial = open_trial(out)
+    _warn_parts_out_of_order(trial)
+    return trial
+
+
+def _warn_parts_out_of_order(trial: Trial) -> None:
+    """A source read from several parts whose streams go back in time: say so (the files were
+    not given in time order, or they overlap)."""
+    for src in {s["name"] for s in trial.manifest["sources"] if s.get("part")}:
+        back = [k for k in trial.streams
+                if k.startswith(f"{src}/") and not trial.info(k).get("monotonic", True)]
+        if back:
+            warnings.warn(f"source {src!r}: its parts overlap or are out of time order ({len(back)} "
+                          f"stream(s), e.g. {back[0]}); give the files in time order",
+                          DataWarning, stacklevel=3)

@@ -246,6 +246,11 @@ def _parquet_options(table: pa.Table) -> dict[str, Any]:
     }
 
 
+class _SchemaChange(Exception):
+    """A block whose columns cannot be cast to its stream's (a later part of a source written by
+    other firmware, say)."""
+
+
 class _StreamFile:
     """One Parquet file written block by block (bounded memory), with running t-span and row count."""
 
@@ -270,7 +275,12 @@ class _StreamFile:
         else:
             assert self.schema is not None
             if table.schema != self.schema:
-                table = table.select(self.schema.names).cast(self.schema)
+                try:
+                    table = table.select(self.schema.names).cast(self.schema)
+                except (KeyError, ValueError, pa.ArrowException) as e:
+                    raise _SchemaChange(
+                        f"columns {table.schema.names} where the stream has {self.schema.names}"
+                        f" ({e})") from None
         t = table.column("t").to_numpy()
         if len(t):
             lo, hi = float(t[0]), float(t[-1])
@@ -366,7 +376,11 @@ class SourceSink:
         key = self.key(stream)
         if key not in self.stream_keys:
             self.stream_keys.append(key)
-        self._writer._append(key, _arrow_table(table, units, required), time_base or self.time_base)
+        try:
+            self._writer._append(key, _arrow_table(table, units, required), time_base or self.time_base)
+        except _SchemaChange as e:
+            raise InputError(self.info.get("path"), f"stream {key!r}",
+                             f"the same columns as the earlier blocks or parts, got {e}") from None
 
     def count(
         self,
@@ -418,6 +432,30 @@ class SourceSink:
         }
 
 
+def _merged_ledger(parts: list[SourceSink]) -> dict[str, Any]:
+    """The ledger of a source: its one input's, or the sum over its parts (each part's totals
+    kept under ``parts``). Raises when the parts disagree on the time base."""
+    if len(parts) == 1:
+        return parts[0].ledger_json()
+    first = parts[0]
+    for s in parts[1:]:
+        if s.time_base != first.time_base:
+            raise InputError(s.info.get("path"), None,
+                             f"its time base is {s.time_base!r} but part 1 of source {s.name!r} "
+                             f"({first.info.get('path')}) is {first.time_base!r}; ingest them as "
+                             "separate sources (different --name)")
+    total = SourceSink(first._writer, first.name, {})
+    for s in parts:
+        for msgtype, e in s.ledger.items():
+            total.count(msgtype, seen=e.seen, kept=e.kept, dropped=e.dropped)
+        for reason, nbytes in s.unframed.items():
+            total.skipped(reason, nbytes)
+    out = total.ledger_json()
+    out["parts"] = [{"part": s.info.get("part"), "path": s.info.get("path"),
+                     **s.ledger_json()["totals"]} for s in parts]
+    return out
+
+
 class TrialWriter:
     """Build a new Trial atomically.
 
@@ -453,7 +491,8 @@ class TrialWriter:
         }
         self._files: dict[str, _StreamFile] = {}
         self._sinks: list[SourceSink] = []
-        self._hashes: dict[str, _Sha256Job] = {}
+        self._hashes: dict[int, _Sha256Job] = {}
+        """Background sha256 jobs by ``id(sink)``."""
 
     def __enter__(self) -> TrialWriter:
         if self.tmp.exists():
@@ -475,23 +514,35 @@ class TrialWriter:
         self._commit()
 
     def source(self, name: str, path: str | Path | None, fmt: str, *, hashed_by_reader: bool = False,
-               **extra: Any) -> SourceSink:
+               continues: bool = False, **extra: Any) -> SourceSink:
         """Register an input (its sha256 and size are recorded) and return the sink its reader fills.
 
         The sha256 is computed in a background thread while the reader decodes; with
         ``hashed_by_reader=True`` the reader hashes the bytes it reads itself and hands the digest
         to :meth:`SourceSink.set_sha256` (if it does not, the file is hashed at commit).
+
+        ``continues=True`` makes this input the next *part* of an earlier source of the same name
+        and format (a day of hourly logs): its rows go on the same streams, the manifest lists each
+        part with its own sha256 (``part`` 1, 2, ...), and the ledger sums the parts (with each
+        part's totals under ``parts``). Parts must share the time base.
         """
-        if any(s.name == name for s in self._sinks):
+        earlier = [s for s in self._sinks if s.name == name]
+        if earlier and not continues:
             raise InputError(path, None, f"two inputs share the source name {name!r}; pass --name")
+        if earlier and earlier[0].info["format"] != fmt:
+            raise InputError(path, None, f"is {fmt}, but the earlier parts of source {name!r} are "
+                                         f"{earlier[0].info['format']}; one source is one format")
         info: dict[str, Any] = {"name": name, "format": fmt, **extra}
+        if earlier:
+            earlier[0].info.setdefault("part", 1)
+            info["part"] = len(earlier) + 1
+        sink = SourceSink(self, name, info)
         if path is not None:
             p = Path(path)
             info.update(path=str(path), bytes=p.stat().st_size, sha256=None)
             if not hashed_by_reader:
                 # hashed in a background thread while the reader decodes (filled in at commit)
-                self._hashes[name] = _Sha256Job(p)
-        sink = SourceSink(self, name, info)
+                self._hashes[id(sink)] = _Sha256Job(p)
         sink.wants_sha256 = hashed_by_reader and path is not None
         self._sinks.append(sink)
         return sink
@@ -537,8 +588,8 @@ class TrialWriter:
                 **f.close(),
             }
         for s in self._sinks:
-            if s.name in self._hashes:
-                digest = self._hashes.pop(s.name).result()
+            if id(s) in self._hashes:
+                digest = self._hashes.pop(id(s)).result()
                 if not s._hashed:  # else the reader's digest: of the bytes it decoded
                     s.info["sha256"] = digest
             elif "path" in s.info and not s._hashed:
@@ -549,7 +600,9 @@ class TrialWriter:
             if s.notes:
                 info["notes"] = s.notes
             self.manifest["sources"].append(info)
-            self.manifest["ledger"][s.name] = s.ledger_json()
+        for name in dict.fromkeys(s.name for s in self._sinks):
+            parts = [s for s in self._sinks if s.name == name]
+            self.manifest["ledger"][name] = _merged_ledger(parts)
         write_json_atomic(self.tmp / MANIFEST, self.manifest)
         if self.path.exists():
             old = self.path.with_name(f"{self.path.name}.old-{os.getpid()}")
