@@ -558,9 +558,10 @@ def body_record(trial: Trial, imu: str | None = None, *, pitch: str | None = Non
                 raise InputError(trial.path, "towed-body IMU",
                                  f"{what} linear_acceleration.x/z or accel_x/z; {_MAPPING_HELP}")
             imu = cands[0]
-    if imu not in streams and imu not in trial.derived:
-        raise InputError(trial.path, f"towed-body IMU {imu!r}",
-                         f"not in this trial (streams: {', '.join(streams)}); {_MAPPING_HELP}")
+    try:
+        imu = trial.resolve(imu)
+    except InputError as e:
+        raise InputError(trial.path, f"towed-body IMU {imu!r}", f"{e.expected}; {_MAPPING_HELP}") from None
     cols = trial.units(imu)
     trip = next((n for n in (("accel_x", "accel_y", "accel_z"),
                              ("linear_acceleration.x", "linear_acceleration.y",
