@@ -450,7 +450,7 @@ class SegmentTable:
         notes = self.notes()
         if notes:
             lines.append("")
-            lines.extend(f"- {n.strip()}" for n in notes)
+            lines.extend(f"  - {n.strip()}" if n.startswith("  ") else f"- {n.strip()}" for n in notes)
         return "\n".join(lines)
 
     def to_csv(self) -> str:
