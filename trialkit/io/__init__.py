@@ -15,7 +15,7 @@ from ..errors import InputError, UnknownFormatError
 from .base import HEAD_BYTES, Reader
 
 # Fixed detection order: binary formats with strong magic first, text last.
-_MODULES = ["mcap", "dataflash", "mavlink", "csv"]
+_MODULES = ["mcap", "dataflash", "dataflash_text", "mavlink", "csv"]
 _REGISTRY: dict[str, Reader] = {}
 
 

@@ -69,7 +69,8 @@ type is counted ``unknown_id`` (DFReader's index knows every FMT of the file in 
 damage the resync rule above may drop a record DFReader would keep, and is far less likely to take
 a false record out of random bytes; only the microsecond GPS clock (``GWk``/``GMS``) is built, so logs that
 DFReader would time with its older millisecond, PX4 or interpolated GPS clocks get time since boot.
-Text DataFlash logs (``.log``) are not read.
+Text DataFlash logs (``.log``) are read by :mod:`trialkit.io.dataflash_text`, with the
+definitions, units and clock of this module.
 
 Ledger (per message type): ``seen`` = records found, ``kept`` = rows written, ``dropped`` by
 reason:
@@ -476,10 +477,13 @@ class MessageDef:
     @classmethod
     def from_fmt(cls, body: bytes) -> MessageDef:
         """Build from the 86 body bytes of an FMT record (already checked plausible)."""
-        ftype, flen = body[0], body[1]
-        name = _cstr(body[2:6])
-        fmt = _cstr(body[6:22])
-        cols_s = _cstr(body[22:86])
+        return cls.from_parts(body[0], _cstr(body[2:6]), body[1], _cstr(body[6:22]),
+                              _cstr(body[22:86]))
+
+    @classmethod
+    def from_parts(cls, ftype: int, name: str, flen: int, fmt: str, cols_s: str) -> MessageDef:
+        """Build from the fields of an FMT (type id, name, ``Length`` [bytes], format characters,
+        comma-separated columns); every format character must be a key of :data:`FORMATS`."""
         cols = cols_s.split(",") if cols_s else []
         names, formats, offsets = [], [], []
         off = 0
@@ -490,7 +494,7 @@ class MessageDef:
             offsets.append(off)
             off += sz
         dtype = np.dtype({"names": names, "formats": formats, "offsets": offsets,
-                          "itemsize": flen - 3})
+                          "itemsize": max(flen - 3, off)})
         # DFReader's colhash: a name maps to its last index; fields past the columns are unreachable
         last: dict[str, int] = {}
         for i, cname in enumerate(cols[: len(fmt)]):
@@ -498,6 +502,18 @@ class MessageDef:
                 last[cname] = i
         fields = [(i, cname, fmt[i]) for cname, i in sorted(last.items(), key=lambda kv: kv[1])]
         return cls(ftype, name, flen, fmt, cols, dtype, fields, [offsets[i] for i, _, _ in fields])
+
+    @property
+    def clock_kind(self) -> int:
+        """How DFReader's usec clock times this type: 1 first column ``TimeUS``, 2 ``TimeMS`` (not
+        ``ACC*``/``GYR*``), both integer formats; 0 otherwise (the walk's rule in ``_apply_fmt``)."""
+        if not self.columns or not self.format or self.format[0] not in "QqIi":
+            return 0
+        if self.columns[0] == "TimeUS":
+            return 1
+        if self.columns[0] == "TimeMS" and self.name[:3] not in ("ACC", "GYR"):
+            return 2
+        return 0
 
     def same_layout(self, other: MessageDef) -> bool:
         return (self.name, self.length, self.format, self.columns) == (
@@ -701,13 +717,25 @@ def _find_clock(path: Path, block_bytes: int) -> tuple[float, float, str] | None
             break
     if gps is None or first_us is None:
         return None
-    week, gms, tus = gps
+    return usec_clock(*gps, first_us)
+
+
+def usec_clock(week: int, gms: int, tus: int, first_us: int) -> tuple[float, float, str]:
+    """DFReader's usec clock from the first GPS fix (week ``GWk``, ``GMS`` [ms] at ``TimeUS``
+    [µs]) and the log's first ``TimeUS`` [µs]: (base [s], t before the first timed record [s],
+    manifest note)."""
     t_gps = GPS_EPOCH + 86400 * 7 * week + gms * 0.001 - GPS_LEAP_S
     base = t_gps - tus * 0.000001
     note = (f"time base utc: t = GPS time of the first GPS fix (GWk {week}, GMS {gms} ms at TimeUS "
             f"{tus} us) - {GPS_LEAP_S} s leap offset (fixed, as pymavlink DFReader) + "
             f"(TimeUS - {tus}) x 1e-6; records without TimeUS take the previous record's t")
     return base, base + first_us * 0.000001, note
+
+
+NO_GPS_NOTE = ("time base source: t = TimeUS x 1e-6, seconds since boot (the log has no GPS message "
+               "with GWk > 0); records without TimeUS take the previous record's t (0 before the "
+               "first)")
+"""Manifest note of a log timed since boot."""
 
 
 def decode_file(path: str | Path, sink: SourceSink, *, block_bytes: int = DEFAULT_BLOCK) -> int:
@@ -717,9 +745,7 @@ def decode_file(path: str | Path, sink: SourceSink, *, block_bytes: int = DEFAUL
     if clock is None:
         base, last = 0.0, 0.0
         sink.time_base = "source"
-        sink.note("time base source: t = TimeUS x 1e-6, seconds since boot (the log has no GPS "
-                  "message with GWk > 0); records without TimeUS take the previous record's t (0 "
-                  "before the first)")
+        sink.note(NO_GPS_NOTE)
     else:
         base, last, note = clock
         sink.time_base = "utc"
