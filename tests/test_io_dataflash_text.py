@@ -299,9 +299,14 @@ def test_deleted_or_garbled_lines_never_lose_an_intact_line(hit: list[int], junk
     if delete:
         assert dropped == 0 and sink.unframed == {} and kept == len(CLEAN_LINES) - len(hit)
     else:
-        # every changed line is kept (still valid), dropped, or skipped as garbage
-        assert kept + dropped >= len(CLEAN_LINES) - len(hit) + 0 or sink.unframed
+        # every changed line is kept (still valid), dropped, blank or skipped as garbage bytes
         assert kept >= len(CLEAN_LINES) - len(hit)
+        changed = [lines[i] for i in hit]
+        blanks = sum(not ln.strip() for ln in changed)
+        if not any(b"\n" in ln for ln in changed) and not sink.unframed:
+            assert kept + dropped + blanks == len(CLEAN_LINES)
+        else:
+            assert kept + dropped + blanks <= len(CLEAN_LINES) + sum(ln.count(b"\n") for ln in changed)
 
 
 # ---------------------------------------------------------------------------------------------
