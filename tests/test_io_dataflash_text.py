@@ -78,7 +78,7 @@ def assert_matches_dfreader_text(path: Path, trial: trialkit.Trial, src: str = "
             if ch == "a":
                 assert got == [int(x) for x in v.split()], (name, i, f)
             elif ch == "M":
-                assert got == int(v), (name, i, f)
+                assert got == str(v), (name, i, f)
             elif f == ls and ", " in got:
                 assert got.split(", ")[0] == v, (name, i, f)
             else:
@@ -123,6 +123,8 @@ def assert_matches_binary(text_trial: trialkit.Trial, bin_trial: trialkit.Trial,
             elif ch in "dcCeEL":
                 assert all(math.isclose(p, q, rel_tol=REL_F64) or (math.isnan(p) and math.isnan(q))
                            for p, q in zip(x, y, strict=True)), (key, col)
+            elif ch == "M":
+                assert x == [str(v) for v in y], (key, col)  # the mode as written
             elif ch == "Z" and f.name == "FILE":
                 assert x == [v.hex() for v in y], (key, col)
             else:
@@ -190,7 +192,8 @@ def test_kitchen_sink_values(tmp_path: Path) -> None:
     tr = ingest_text(DATA / "df_small.log", tmp_path)
     k2 = tr.stream("x/KIT2")
     assert [k2[f"a_{i}"].iloc[1] for i in range(32)] == list(range(-15, 17))
-    assert str(k2["a_0"].dtype) == "int16" and str(k2["M"].dtype) == "int8"
+    assert str(k2["a_0"].dtype) == "int16"
+    assert all(isinstance(v, str) and v.lstrip("-").isdigit() for v in k2["M"])  # the mode as written
     assert k2["Z"].tolist() == ["café"] * 3 and k2["q"].iloc[0] == -(2**62)
     assert tr.stream("x/FILE")["Data"].iloc[2] == bytes(range(2, 66)).hex()
     imu = tr.stream("x/IMU")
@@ -335,6 +338,18 @@ def test_cli_bad_file_one_line(tmp_path: Path) -> None:
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and "bad.log" in lines[0] and "line 1" in lines[0], lines
     assert not (tmp_path / "B").exists()
+
+
+def test_mode_names_are_kept(tmp_path: Path) -> None:
+    """A log that writes flight modes by name (as some Mission Planner logs do) keeps every MODE
+    line, the name as written."""
+    p = tmp_path / "modes.log"
+    p.write_text("FMT, 128, 89, FMT, BBnNZ, Type,Length,Name,Format,Columns\n"
+                 "FMT, 150, 13, MODE, QMBB, TimeUS,Mode,ModeNum,Rsn\n"
+                 "MODE, 1000, Stabilize, 0, 1\nMODE, 2000, 5, 5, 1\nMODE, 3000, Loiter, 5, 2\n")
+    tr = ingest_text(p, tmp_path)
+    assert tr.stream("x/MODE")["Mode"].tolist() == ["Stabilize", "5", "Loiter"]
+    assert tr.manifest["ledger"]["x"]["messages"]["MODE"] == {"seen": 3, "kept": 3, "dropped": {}}
 
 
 def test_comma_delimiter_and_crlf(tmp_path: Path) -> None:

@@ -49,11 +49,11 @@ def detect(path: str | Path) -> Reader:
     if not p.exists():
         raise InputError(p, None, "no such file")
     if p.is_dir():
-        raise InputError(p, None, "is a folder; expected a .tlog, .bin, .mcap or .csv file")
+        raise InputError(p, None, "is a folder; expected a .tlog, .bin, .log, .mcap or .csv file")
     with open(p, "rb") as f:
         head = f.read(HEAD_BYTES)
     if not head:
-        raise InputError(p, "offset 0", "empty file (0 bytes); expected a .tlog, .bin, .mcap or .csv")
+        raise InputError(p, "offset 0", "empty file (0 bytes); expected a .tlog, .bin, .log, .mcap or .csv")
     rs = readers()
     suffix = p.suffix.lower()
     ordered = [r for r in rs if suffix in r.suffixes] + [r for r in rs if suffix not in r.suffixes]

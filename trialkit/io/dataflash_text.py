@@ -14,9 +14,10 @@ time base (first GPS fix with ``GWk > 0``, 18 s leap offset; otherwise time sinc
 
 Values (DFReader_text applies no format multiplier: the text already holds scaled values):
 
-* integer formats (``b B h H i I q Q M``): parsed as Python's ``int`` does and stored with the
-  binary reader's dtype (``M``, the flight mode, as its number; DFReader_text leaves ``M`` as the
-  text);
+* integer formats (``b B h H i I q Q``): parsed as Python's ``int`` does and stored with the
+  binary reader's dtype;
+* ``M``, the flight mode: the text as written, as DFReader_text gives it (a number in logs
+  dumped from a ``.bin``, the mode's name in some Mission Planner logs: neither is dropped);
 * ``f d g`` and the scaled formats ``c C e E L`` (centi-units, 1e-7 degrees ...): Python's
   ``float`` of the text, float64 (the binary reader keeps ``f``/``g`` as float32: the text
   carries only the digits it was written with);
@@ -69,7 +70,7 @@ from .dataflash import FORMATS, MessageDef
 
 DEFAULT_BLOCK = 16 << 20
 """Text read per step [bytes] (cut at the last line end)."""
-_INT = frozenset("bBhHiIMqQ")
+_INT = frozenset("bBhHiIqQ")
 _FLOAT = frozenset("fdgcCeEL")
 _STR = frozenset("nNZ")
 _FMT_COLUMNS = "Type,Length,Name,Format,Columns"
