@@ -93,7 +93,7 @@ def info_text(trial: Trial) -> str:
 @click.option("--name", "names", multiple=True,
               help="Source name: one per input, or one for all (the parts of one source, e.g. hourly "
                    "logs in time order) [default: each file's stem].")
-@click.option("--format", "fmt", help="Force a reader: mavlink, dataflash, mcap or csv.")
+@click.option("--format", "fmt", help="Force a reader: mavlink, dataflash, dataflash_text, mcap or csv.")
 @click.option("--dialect", default="ardupilotmega", show_default=True, help="MAVLink dialect.")
 @click.option("--time-column", help="CSV: the time column (default: t, time, timestamp ...).")
 @click.option("--units", "units_file", type=click.Path(), help="CSV: TOML/JSON sidecar of column units.")

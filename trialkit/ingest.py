@@ -36,7 +36,7 @@ def ingest(
         sha256 in the manifest, the ledger summed over the parts. Parts share one format and
         time base.
     format
-        Force a reader (``mavlink``, ``dataflash``, ``mcap``, ``csv``) for every input.
+        Force a reader (``mavlink``, ``dataflash``, ``dataflash_text``, ``mcap``, ``csv``) for every input.
     overwrite
         Replace an existing Trial at ``out``.
     **options
