@@ -105,7 +105,7 @@ def info_text(trial: Trial) -> str:
 def ingest_cmd(inputs: tuple[str, ...], out: str, names: tuple[str, ...], fmt: str | None,
                dialect: str, time_column: str | None, units_file: str | None, time_order: str | None,
                overwrite: bool, as_json: bool) -> None:
-    """Read MAVLink .tlog, DataFlash .bin, MCAP and CSV files into a Trial.
+    """Read MAVLink .tlog, DataFlash .bin and text .log, MCAP and CSV files into a Trial.
 
     \b
     Example:

@@ -21,7 +21,7 @@ def ingest(
     overwrite: bool = False,
     **options: Any,
 ) -> Trial:
-    """Ingest files (MAVLink ``.tlog``, DataFlash ``.bin``, ``.mcap``, ``.csv``) into a new Trial.
+    """Ingest files (MAVLink ``.tlog``, DataFlash ``.bin``/``.log``, ``.mcap``, ``.csv``) into a new Trial.
 
     Parameters
     ----------
