@@ -106,18 +106,15 @@ def verify(path: Path, out: Path) -> str:
     from pymavlink import DFReader
 
     from trialkit.store import open_trial
+    from trialkit.testing import dfreader_messages
 
     tr = open_trial(out)
     cols: dict[str, dict[str, list]] = {}
     idx: dict[str, int] = {}
     r = DFReader.DFReader_binary(str(path))
     n = 0
-    while True:
-        m = r.recv_match()
-        if m is None:
-            break
-        name = m.get_type()
-        if name not in cols:
+    for name, m, first in dfreader_messages(r):
+        if first:
             df = tr.stream(f"{path.stem}/{name}")
             cols[name] = {c: df[c].tolist() for c in df.columns}
             idx[name] = 0

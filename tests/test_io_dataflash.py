@@ -26,6 +26,7 @@ from trialkit.cli import main as cli_main
 from trialkit.errors import InputError
 from trialkit.io import dataflash as df
 from trialkit.io import detect, get_reader
+from trialkit.testing import dfreader_messages
 
 DATA = Path(__file__).resolve().parent / "data"
 sys.path.insert(0, str(DATA))
@@ -58,12 +59,8 @@ def assert_matches_dfreader(path: Path, trial: trialkit.Trial, src: str = "x") -
     spec: dict[str, list[tuple[str, str, bool]]] = {}
     pos: dict[str, int] = {}
     n = 0
-    while True:
-        m = r.recv_match()
-        if m is None:
-            break
-        name = m.get_type()
-        if name not in cols:
+    for name, m, first in dfreader_messages(r):
+        if first:
             d = trial.stream(f"{src}/{name}")
             cols[name] = {c: d[c].tolist() for c in d.columns}
             pos[name] = 0

@@ -24,6 +24,7 @@ from trialkit.errors import InputError, UnknownFormatError
 from trialkit.io import dataflash as df
 from trialkit.io import dataflash_text as dt
 from trialkit.io import detect, get_reader
+from trialkit.testing import dfreader_messages
 
 DATA = Path(__file__).resolve().parent / "data"
 sys.path.insert(0, str(DATA))
@@ -52,12 +53,8 @@ def assert_matches_dfreader_text(path: Path, trial: trialkit.Trial, src: str = "
     pos: dict[str, int] = {}
     last_str: dict[str, str | None] = {}
     n = nf = 0
-    while True:
-        m = r.recv_match()
-        if m is None:
-            break
-        name = m.get_type()
-        if name not in cols:
+    for name, m, first in dfreader_messages(r):
+        if first:
             d = trial.stream(f"{src}/{name}")
             cols[name] = {c: d[c].tolist() for c in d.columns}
             pos[name] = 0

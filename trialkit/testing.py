@@ -6,6 +6,9 @@ file (each dependency after a ``MSG:`` separator), for use with ``mcap_ros2.writ
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from typing import Any
+
 _SEP = "=" * 80
 
 ROS2_HEADER_DEPS = f"""{_SEP}
@@ -40,3 +43,16 @@ float64 fluid_pressure
 float64 variance
 {ROS2_HEADER_DEPS}"""
 """``sensor_msgs/msg/FluidPressure`` (pressure [Pa], variance [Pa²])."""
+
+
+def dfreader_messages(reader: Any) -> Iterator[tuple[str, Any, bool]]:
+    """Walk a pymavlink ``DFReader`` (binary or text) the way the reference tests compare it:
+    ``(message type, message, first of its type)`` for every message, in file order."""
+    seen: set[str] = set()
+    while True:
+        m = reader.recv_match()
+        if m is None:
+            return
+        name = m.get_type()
+        yield name, m, name not in seen
+        seen.add(name)
