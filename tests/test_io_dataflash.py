@@ -117,12 +117,14 @@ class MemSink:
         return np.concatenate([np.asarray(b[col]) for b in self.rows.get(stream, [])] or [[]])
 
 
-def decode_bytes(data: bytes, **kw: Any) -> MemSink:
+def decode_bytes(data: bytes, *, decoder: Any = None, suffix: str = ".bin", **kw: Any) -> MemSink:
+    """Decode ``data`` (written to a temporary ``x<suffix>``) into a :class:`MemSink`, with the
+    binary DataFlash decoder unless another module's ``decode_file`` is given."""
     with tempfile.TemporaryDirectory() as d:
-        p = Path(d) / "x.bin"
+        p = Path(d) / f"x{suffix}"
         p.write_bytes(data)
         sink = MemSink()
-        df.decode_file(p, sink, **kw)  # type: ignore[arg-type]
+        (decoder or df.decode_file)(p, sink, **kw)
     return sink
 
 

@@ -6,7 +6,6 @@ from __future__ import annotations
 import math
 import random
 import sys
-import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -16,7 +15,7 @@ from click.testing import CliRunner
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from pymavlink import DFReader
-from test_io_dataflash import REAL, MemSink, _same, ingest
+from test_io_dataflash import REAL, MemSink, _same, decode_bytes, ingest
 
 import trialkit
 from trialkit.cli import main as cli_main
@@ -231,12 +230,7 @@ def test_damaged_ledger_is_exact(tmp_path: Path) -> None:
 
 
 def _decode(text: bytes, **kw: Any) -> MemSink:
-    with tempfile.TemporaryDirectory() as d:
-        p = Path(d) / "x.log"
-        p.write_bytes(text)
-        sink = MemSink()
-        dt.decode_file(p, sink, **kw)  # type: ignore[arg-type]
-    return sink
+    return decode_bytes(text, decoder=dt.decode_file, suffix=".log", **kw)
 
 
 CLEAN = (DATA / "df_small.log").read_bytes()
