@@ -61,6 +61,7 @@ from ..errors import InputError
 from ..store import SourceSink
 from ..units import factor, normalise, split_header
 from . import register_reader
+from ._blocks import line_blocks
 
 BLOCK_BYTES = 8 << 20
 """Bytes of text parsed per block [bytes]."""
@@ -334,21 +335,6 @@ class _CsvJob:
             self.sink.note("CSV headers stored as: " + ", ".join(changed))
 
     # -- blocks ------------------------------------------------------------------------------------
-    def _blocks(self, f: io.BufferedReader) -> Any:
-        carry = b""
-        while True:
-            data = f.read(self.block_bytes)
-            if not data:
-                if carry:
-                    yield carry
-                return
-            buf = carry + data
-            cut = buf.rfind(b"\n")
-            if cut < 0:
-                carry = buf
-                continue
-            yield buf[: cut + 1]
-            carry = buf[cut + 1 :]
 
     def _clean_block(self, block: bytes, first_line: int) -> tuple[bytes, np.ndarray]:
         """Drop blank and ragged lines; return the block to parse and each kept line's number."""
@@ -600,7 +586,7 @@ class _CsvJob:
             self._resolve_columns()
             line = self.header_lines + 1
             wrote = False
-            for block in self._blocks(f):
+            for block in line_blocks(f, self.block_bytes):
                 nlines = block.count(b"\n") + (0 if block.endswith(b"\n") else 1)
                 text, lines = self._clean_block(block, line)
                 line += nlines

@@ -66,6 +66,7 @@ from ..errors import InputError
 from ..store import SourceSink
 from . import dataflash as _df
 from . import register_reader
+from ._blocks import line_blocks
 from .dataflash import FORMATS, MessageDef
 
 DEFAULT_BLOCK = 16 << 20
@@ -251,20 +252,8 @@ def _blocks(path: Path, start: int, block_bytes: int) -> Iterator[list[bytes]]:
     """The lines of the file from ``start``, a block (cut at a line end) at a time."""
     with open(path, "rb") as f:
         f.seek(start)
-        carry = b""
-        while True:
-            chunk = f.read(block_bytes)
-            if not chunk:
-                if carry:
-                    yield [carry]
-                return
-            data = carry + chunk
-            cut = data.rfind(b"\n")
-            if cut < 0:
-                carry = data
-                continue
-            carry = data[cut + 1:]
-            yield data[:cut].split(b"\n")
+        for block in line_blocks(f, block_bytes):
+            yield (block[:-1] if block.endswith(b"\n") else block).split(b"\n")
 
 
 def _find_clock(path: Path, start: int, delim: bytes,
