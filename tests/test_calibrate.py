@@ -142,8 +142,10 @@ def test_recovers_oscillator_parameters_from_a_trial(tmp_path: Path) -> None:
     start = {**TRUE, "osc.omega": 1.0, "osc.zeta": 0.4, "osc.gain": 0.003, "osc.mean": 0.05}
     bounds = {"osc.omega": (0.3, 5.0), "osc.zeta": (0.02, 2.0), "osc.gain": (1e-4, 0.1),
               "osc.mean": (-0.2, 0.2)}
+    # the synthetic towed body's IMU is mounted true: state a 0.1° alignment, not the default 0.25°
     res = cal.calibrate(trial, "40:160", model=Oscillator(start), params=names, bounds=bounds,
-                        workers=1, validate=["20:100"])
+                        workers=1, validate=["20:100"],
+                        noise=cal.NoiseOptions(sigma_alignment=math.radians(0.1)))
     assert res.converged
     assert res.clock.method == "same clock"
     for p in res.parameters:
@@ -164,11 +166,17 @@ def test_flat_direction_is_reported(tmp_path: Path) -> None:
     names = ["osc.mean", "osc.accel_gain"]
     res = cal.calibrate(trial, "30:150", model=Oscillator(TRUE), params=names,
                         bounds={"osc.mean": (-0.2, 0.2), "osc.accel_gain": (1e-3, 1.0)},
-                        weights="accel_psd=0", workers=1)
-    byname = {p.name: p for p in res.parameters}
+                        weights="accel_psd=0", workers=1,
+                        noise=cal.NoiseOptions(sigma_alignment=math.radians(0.1)))
+    byname = {p.name: p for p in [*res.parameters, *res.held]}
     assert byname["osc.mean"].identifiable
     assert not byname["osc.accel_gain"].identifiable
     assert any("osc.accel_gain" in f["components"] for f in res.flat_directions)
+    # it is held, not fitted: the reason says so and names the target that would identify it
+    (held,) = res.held
+    assert held.name == "osc.accel_gain" and held.verdict == "not identified"
+    assert held.would_identify() == "accel_psd"
+    assert "osc.accel_gain" not in res.fitted_values
 
 
 def test_clock_offset_by_cross_correlation(tmp_path: Path) -> None:

@@ -4,7 +4,7 @@ towed-body vertical-acceleration PSD matches MoorDyn's within 2 dB over the exci
 
 MoorDyn's twin (:mod:`towsim.moordyn_ref`) has pinned joints and a Rod without lift or moment
 derivatives, so the comparison configuration sets those to zero; MoorDyn reports no body pitch, so
-only the acceleration target is fitted (pitch weights 0)."""
+only the acceleration target is fitted (pitch weights 0, and the twin's depth is left out too)."""
 
 from __future__ import annotations
 
@@ -60,7 +60,8 @@ def test_towsim_calibrated_to_moordyn_within_2_db(tmp_path: Path) -> None:
     start = cfg.with_overrides(["towed_body.normal_drag=1.6"])
     res = cal.calibrate(trial, "25:60", start, params=["towed_body.normal_drag"],
                         bounds=["towed_body.normal_drag=0.3:3"], workers=2, scan=0,
-                        weights="pitch_psd=0,pitch_mean=0,pitch_variance=0,dominant_frequency=0",
+                        weights="pitch_psd=0,pitch_mean=0,pitch_variance=0,dominant_frequency=0,"
+                                "depth_mean=0",
                         ).write(tmp_path / "fitted.toml")
     assert res.converged
     run = cal.Trial(res.run)

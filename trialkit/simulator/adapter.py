@@ -232,6 +232,65 @@ def analysis_start(config: towsim.Config) -> float:
     return float(config[RUN_ANALYSIS_START])
 
 
+def config_tree(config: Any) -> dict[str, dict[str, Any]]:
+    """The configuration as a nested dict that keeps its inheritances.
+
+    Unlike ``config.to_dict()`` (every key resolved), a key that copies another (the wave section's
+    cable properties copy the vertical cable's unless set) stays ``"inherit"``, so that loading
+    the tree with an override of the vertical cable's key changes both, as ``--set`` on the
+    original file would.
+
+    Parameters
+    ----------
+    config
+        A ``towsim.Config`` (its own inheritances are kept; :func:`load_config` of a Config
+        would resolve them), or anything :func:`load_config` reads.
+
+    Returns
+    -------
+    dict
+        Section → key → value (the key's unit) or ``"inherit"``; :func:`load_config` reads it.
+    """
+    import towsim
+
+    cfg = config if isinstance(config, towsim.Config) else load_config(config)
+    out: dict[str, dict[str, Any]] = {}
+    for k, v in cfg.values.items():
+        sec, _, name = k.partition(".")
+        out.setdefault(sec, {})[name] = v
+    return out
+
+
+def key_range(key: str) -> tuple[float | None, float | None, bool, str]:
+    """The valid range of a numeric configuration key, as the towsim schema states it.
+
+    Parameters
+    ----------
+    key
+        A configuration key (``"vertical_cable.normal_drag"``).
+
+    Returns
+    -------
+    tuple
+        ``(lo, hi, lo_open, unit)``: the closed range in the key's SI unit (``None``: no limit on
+        that side), whether ``lo`` itself is excluded, and the unit (``"-"`` dimensionless).
+
+    Raises
+    ------
+    ConfigError
+        Not a configuration key, or not a number.
+    """
+    from towsim.config import SCHEMA
+
+    fld = SCHEMA.get(key)
+    if fld is None:
+        load_config("baseline", {key: 0})  # raises the schema's own one-line message
+        raise ConfigError(f"{key}: not a configuration key")  # pragma: no cover
+    if not fld.kind.startswith(("float", "int")):
+        raise ConfigError(f"{key}: not a number, cannot be fitted")
+    return fld.lo, fld.hi, bool(fld.lo_open), fld.unit
+
+
 # -------------------------------------------------------------------------------------------------
 # Runs
 # -------------------------------------------------------------------------------------------------
@@ -572,9 +631,11 @@ __all__ = [
     "analysis_start",
     "analysis_window",
     "claim_run",
+    "config_tree",
     "config_units",
     "dump_config",
     "excitation_frequency",
+    "key_range",
     "load_config",
     "modes",
     "output_rate",

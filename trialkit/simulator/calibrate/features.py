@@ -1,18 +1,20 @@
-"""What the objective compares: the excited band, the features of a record, their residuals.
+"""What the objective compares: the excited band, the features of a record, their rows.
 
 One segment as calibration sees it (:class:`SegmentData`, made by :func:`segment_data`): the drive
-(the glider's measured tow-point motion, :func:`make_drive`), the towed body's measured response on
-the glider's clock, the excited band (:func:`excited_band`) and the measured :class:`Features`.
-A simulated response over the same segment gives its own features (:func:`simulated_features`),
-computed exactly as the measured ones, and :func:`residuals` compares the two target by target
-(:data:`TARGETS`), each in its own tolerance unit times its weight.
+(the glider's measured tow-point motion, :func:`make_drive`), the towed body's measured records on
+the glider's clock (pitch, vertical acceleration, and depth, lead-fish depth and tension where
+logged), the excited band (:func:`excited_band`), the measured :class:`Features` and the PSD bands
+its rows average over. A simulated response over the same segment gives its own features
+(:func:`simulated_features`), computed exactly as the measured ones; :func:`segment_rows` compares
+the two target by target (:data:`~trialkit.simulator.calibrate.residuals.TARGETS`) and
+:func:`segment_noise` gives every row's standard error from the data
+(:mod:`~trialkit.simulator.calibrate.residuals`).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import numpy.typing as npt
@@ -21,22 +23,23 @@ from ... import spectral
 from ...errors import InputError
 from .errors import CalibrationError
 from .model import Drive, Response
-from .records import BodyRecord, GliderRecord
+from .noise import hydrostatic_depth
+from .records import BodyRecord, ChannelRecord, GliderRecord
+from .residuals import (
+    DEFAULT_WEIGHTS,
+    TARGETS,
+    NoiseOptions,
+    SegmentNoise,
+    Series,
+    TargetRows,
+    psd_groups,
+    psd_rows,
+)
+from .residuals import segment_noise as _segment_noise
 from .signals import DEFAULT_HIGHPASS_HZ, heave_from_acceleration, resample, uniform_grid
 
 FloatArray = npt.NDArray[np.float64]
-
-TARGETS: dict[str, tuple[float, str]] = {
-    "pitch_psd": (1.0, "dB (RMS over the excited band)"),
-    "accel_psd": (1.0, "dB (RMS over the excited band)"),
-    "pitch_mean": (0.1, "deg"),
-    "pitch_variance": (1.0, "dB"),
-    "dominant_frequency": (1.0, "PSD bins"),
-}
-"""Each target's tolerance (one residual unit) and the unit its misfit is reported in."""
-
-DEFAULT_WEIGHTS: dict[str, float] = {k: 1.0 for k in TARGETS}
-"""Weight of each target (multiplies its residual); 0 leaves a target out."""
+IntArray = npt.NDArray[np.intp]
 
 DEFAULT_SPINUP_S = 20.0
 """Simulated time [s] before the segment, so the comparison sees no start-up transient."""
@@ -46,9 +49,8 @@ DEFAULT_BAND_DB = 20.0
 """The excited band: where the input's PSD is within this many dB of its peak."""
 SNR_MIN_DB = 6.0
 """PSD bins of the excited band are compared only where the measured PSD is this far above the
-sensor's noise floor."""
-HANN_ENBW_BINS = 1.5
-"""Equivalent noise bandwidth of the Hann window in bins (neighbouring PSD bins are correlated)."""
+sensor's noise floor; a segment whose glider acceleration does not stand this far above its own
+floor has no excitation."""
 SHORT_RECORD_S = 240.0
 """Records up to this long [s] use Welch windows of a third of their length (5 windows at 50 %
 overlap); longer ones the spectral module's default (≥ 8 windows)."""
@@ -133,8 +135,12 @@ def make_drive(
 class Features:
     """What the objective compares over one window (measured or simulated).
 
-    ``f`` [Hz] and the PSDs of pitch [rad²/Hz] and vertical acceleration [(m/s²)²/Hz] over the
-    excited band only; mean pitch [rad], pitch variance [rad²], dominant pitch frequency [Hz].
+    ``f`` [Hz] and the PSDs of pitch (of the pitch rate [(rad/s)²/Hz] when ``from_rate``: the
+    gyro's, see :mod:`~trialkit.simulator.calibrate.residuals`) [rad²/Hz] and vertical
+    acceleration [(m/s²)²/Hz] over the excited band only; mean pitch [rad], pitch variance
+    [rad²], dominant pitch frequency [Hz] (of the angle);
+    the mean depths of the towed body and the lead fish [m, positive down] and the mean tow
+    tension [N] where the record has them (``None`` otherwise).
 
     A measured record also carries its sensor-noise floors (``pitch_floor`` [rad²/Hz],
     ``accel_floor`` [(m/s²)²/Hz]: the median PSD level from max(2·f_max, 1 Hz) to 1.5 Hz above
@@ -178,6 +184,10 @@ class Features:
     accel_floor: float = 0.0
     pitch_mask: npt.NDArray[np.bool_] | None = None
     accel_mask: npt.NDArray[np.bool_] | None = None
+    depth_mean: float | None = None
+    lead_depth_mean: float | None = None
+    tension_mean: float | None = None
+    from_rate: bool = False
 
 
 @dataclass(frozen=True)
@@ -210,7 +220,7 @@ class Band:
 
 def excited_band(
     a_in: FloatArray, fs: float, window_s: float | None, *, band_db: float = DEFAULT_BAND_DB,
-    f_highpass: float = DEFAULT_HIGHPASS_HZ,
+    f_highpass: float = DEFAULT_HIGHPASS_HZ, label: str | None = None,
 ) -> Band:
     """The band where the input's PSD is within ``band_db`` of its peak; at least three bins wide.
 
@@ -226,18 +236,33 @@ def excited_band(
         Span of the band below the PSD's peak [dB].
     f_highpass
         Only frequencies at or above this [Hz] count.
+    label
+        The segment (``"T0:T1"``), named in the error.
 
     Raises
     ------
     CalibrationError
-        No power above ``f_highpass``: nothing excites the tow.
+        No excitation: no power above ``f_highpass``, or a peak less than :data:`SNR_MIN_DB`
+        above the acceleration's own noise floor (the median level from max(2·f_peak, 1 Hz) to
+        1.5 Hz above it).
     """
+    where = f"`segment` {label}: " if label else ""
     p = spectral.welch_psd(a_in, fs, segment_s=window_s)
     m = p.f >= f_highpass
     if not np.any(p.pxx[m] > 0):
-        raise CalibrationError("the glider's vertical acceleration has no power above "
-                               f"{f_highpass:g} Hz in this segment: nothing excites the tow")
+        raise CalibrationError(f"{where}the glider's vertical acceleration has no power above "
+                               f"{f_highpass:g} Hz: nothing excites the tow; choose a segment with "
+                               "waves")
     peak = float(p.pxx[m].max())
+    f_peak = float(p.f[m][int(np.argmax(p.pxx[m]))])
+    fa = max(2.0 * f_peak, 1.0)
+    sel = spectral.band_mask(p.f, fa, min(fa + 1.5, 0.8 * fs / 2))
+    floor = float(np.median(p.pxx[sel])) if np.count_nonzero(sel) >= 3 else 0.0
+    if floor > 0 and peak < 10 ** (SNR_MIN_DB / 10) * floor:
+        raise CalibrationError(
+            f"{where}no excitation: the glider's vertical-acceleration PSD peaks "
+            f"{10 * math.log10(peak / floor):.1f} dB above its noise floor (need ≥ {SNR_MIN_DB:g} "
+            "dB); choose a segment with waves")
     on = m & (p.pxx >= peak * 10 ** (-band_db / 10))
     idx = np.flatnonzero(on)
     lo, hi = int(idx[0]), int(idx[-1])
@@ -252,28 +277,35 @@ def _noise_floor(p: spectral.PSD, band: Band) -> float:
     return float(np.median(p.pxx[sel])) if np.count_nonzero(sel) >= 3 else 0.0
 
 
-def features(pitch: FloatArray, accel: FloatArray, band: Band,
-             measured: Features | None = None) -> Features:
-    """PSDs over the band, mean and variance of pitch, dominant pitch frequency.
+def _mean(x: FloatArray | None) -> float | None:
+    return None if x is None else float(np.mean(x))
+
+
+def features(series: Series, band: Band, measured: Features | None = None) -> Features:
+    """PSDs over the band, mean and variance of pitch, dominant pitch frequency, slow means.
 
     Without ``measured`` this is a measured record: its noise floors and SNR masks are estimated.
     With it, a simulated record: the measured floors are added to its PSDs.
 
     Parameters
     ----------
-    pitch
-        Towed-body pitch [rad] on the segment's grid.
-    accel
-        Towed-body vertical acceleration [m/s²] on the same grid.
+    series
+        Towed-body pitch [rad], vertical acceleration [m/s²] and (where there are) depths [m,
+        down] and tension [N] on the segment's grid.
     band
         The segment's excited band and Welch window.
     measured
         The measured features, when these are a simulation's.
     """
-    pp = spectral.welch_psd(pitch, band.fs, segment_s=band.window_s)
+    pitch, accel = series.pitch, series.accel
+    use_rate = series.rate is not None and (measured is None or measured.from_rate)
+    pang = spectral.welch_psd(pitch, band.fs, segment_s=band.window_s)
+    pp = (spectral.welch_psd(series.rate, band.fs, segment_s=band.window_s)
+          if use_rate and series.rate is not None else pang)
     pa = spectral.welch_psd(accel, band.fs, segment_s=band.window_s)
     m = spectral.band_mask(pp.f, band.fmin - 1e-9, band.fmax + 1e-9)
-    fd, _ = spectral.dominant_frequency(pp.f, pp.pxx, fmin=band.fmin, fmax=band.fmax)
+    fd, _ = spectral.dominant_frequency(pang.f, pang.pxx, fmin=band.fmin, fmax=band.fmax)
+    dm, lm, tm = _mean(series.depth), _mean(series.lead_depth), _mean(series.tension)
     if measured is None:
         fp, fa = _noise_floor(pp, band), _noise_floor(pa, band)
         snr = 10 ** (SNR_MIN_DB / 10)
@@ -283,144 +315,16 @@ def features(pitch: FloatArray, accel: FloatArray, band: Band,
             return (p >= snr * floor) & (p >= span * float(p.max(initial=0.0)))
 
         return Features(pp.f[m], pp.pxx[m], pa.pxx[m], float(np.mean(pitch)),
-                        pp.variance(fmin=0.5 * pp.df), fd, pp.df, fp, fa, keep(pp.pxx[m], fp),
-                        keep(pa.pxx[m], fa))
+                        pang.variance(fmin=0.5 * pang.df), fd, pp.df, fp, fa, keep(pp.pxx[m], fp),
+                        keep(pa.pxx[m], fa), depth_mean=dm, lead_depth_mean=lm, tension_mean=tm,
+                        from_rate=use_rate)
     return Features(pp.f[m], pp.pxx[m] + measured.pitch_floor, pa.pxx[m] + measured.accel_floor,
-                    float(np.mean(pitch)), pp.variance(fmin=0.5 * pp.df), fd, pp.df)
+                    float(np.mean(pitch)), pang.variance(fmin=0.5 * pang.df), fd, pp.df,
+                    depth_mean=dm, lead_depth_mean=lm, tension_mean=tm, from_rate=use_rate)
 
 
-def _db(x: FloatArray | float) -> FloatArray:
-    return np.asarray(10.0 * np.log10(np.maximum(x, 1e-300)), dtype=np.float64)
-
-
-# -------------------------------------------------------------------------------------------------
-# Residuals
-# -------------------------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class ResidualBlock:
-    """One target's residuals: simulated − measured, in the target's own unit.
-
-    Attributes
-    ----------
-    target
-        The target's name (:data:`TARGETS`).
-    values
-        Simulated − measured: dB per compared PSD bin (``pitch_psd``, ``accel_psd``), degrees
-        (``pitch_mean``), dB (``pitch_variance``), PSD bins (``dominant_frequency``).
-    tolerance
-        One residual unit, in the same unit as ``values``.
-    weight
-        The target's weight (> 0).
-    independent
-        The effective number of independent residuals in the block (PSD bins of a Hann window
-        are correlated: m bins carry about m/1.5).
-    """
-
-    target: str
-    values: FloatArray
-    tolerance: float
-    weight: float
-    independent: float
-
-    @property
-    def scaled(self) -> FloatArray:
-        """The weighted residuals in tolerance units, weight · values / tolerance."""
-        return np.asarray(self.weight * self.values / self.tolerance, dtype=np.float64)
-
-
-@dataclass(frozen=True)
-class Residuals:
-    """The residual vector of one simulation against the measured features.
-
-    Attributes
-    ----------
-    vector
-        Every weighted block's :attr:`ResidualBlock.scaled`, concatenated in :data:`TARGETS`
-        order [tolerance units]; what the optimiser minimises (half its squared norm).
-    misfit
-        Per target, in the target's unit (:data:`TARGETS`): the RMS dB over the compared bins of
-        a PSD target (NaN when no bin is above the noise floor), the difference of a scalar one;
-        and ``cost`` = ½·|vector|².
-    n_eff
-        The effective number of independent residuals (rounded).
-    blocks
-        The weighted targets, each with its unscaled values.
-    """
-
-    vector: FloatArray
-    misfit: dict[str, float]
-    n_eff: int
-    blocks: tuple[ResidualBlock, ...] = ()
-
-    @classmethod
-    def penalty(cls, m: int, value: float) -> Residuals:
-        """A parameter set that could not be simulated: every residual at ``value``, cost inf.
-
-        Parameters
-        ----------
-        m
-            Length of the residual vector.
-        value
-            The residual given to each element [tolerance units].
-        """
-        return cls(np.full(m, value), {"cost": math.inf}, m)
-
-
-def residuals(sim: Features, meas: Features, weights: Mapping[str, float]) -> Residuals:
-    """Compare a simulation's features with the measured ones, target by target.
-
-    Parameters
-    ----------
-    sim
-        Features of the simulated response (:func:`simulated_features`).
-    meas
-        Features of the measured response (with its noise floors and SNR masks).
-    weights
-        Target → weight (:data:`TARGETS`; a missing or zero weight leaves the target out of the
-        vector, its misfit is still reported).
-
-    Returns
-    -------
-    Residuals
-        The weighted vector [tolerance units], the misfit per target [its unit], the effective
-        number of independent residuals.
-    """
-    blocks: list[ResidualBlock] = []
-    mis: dict[str, float] = {}
-    n_eff = 0.0
-    floor_p = 1e-12 * max(float(meas.pitch_psd.max(initial=0.0)), 1e-300)
-    floor_a = 1e-12 * max(float(meas.accel_psd.max(initial=0.0)), 1e-300)
-    for name, s_psd, m_psd, floor, mask in (
-            ("pitch_psd", sim.pitch_psd, meas.pitch_psd, floor_p, meas.pitch_mask),
-            ("accel_psd", sim.accel_psd, meas.accel_psd, floor_a, meas.accel_mask)):
-        if mask is not None:
-            s_psd, m_psd = s_psd[mask], m_psd[mask]
-        if len(m_psd) == 0:
-            mis[name] = math.nan
-            continue
-        d = _db(s_psd + floor) - _db(m_psd + floor)
-        mis[name] = float(np.sqrt(np.mean(d**2)))
-        w = weights.get(name, 0.0)
-        if w:
-            k = max(1.0, len(d) / HANN_ENBW_BINS)
-            blocks.append(ResidualBlock(name, d, TARGETS[name][0], w, k))
-            n_eff += k
-    dm = math.degrees(sim.pitch_mean - meas.pitch_mean)
-    dv = float(_db(sim.pitch_variance) - _db(meas.pitch_variance))
-    dfreq = (sim.dominant_frequency - meas.dominant_frequency) / meas.df
-    if not math.isfinite(dfreq):
-        dfreq = 0.0
-    mis["pitch_mean"] = dm
-    mis["pitch_variance"] = dv
-    mis["dominant_frequency"] = dfreq
-    for name, v in (("pitch_mean", dm), ("pitch_variance", dv), ("dominant_frequency", dfreq)):
-        w = weights.get(name, 0.0)
-        if w:
-            blocks.append(ResidualBlock(name, np.array([v]), TARGETS[name][0], w, 1.0))
-            n_eff += 1
-    r = np.concatenate([b.scaled for b in blocks]) if blocks else np.zeros(0)
-    mis["cost"] = float(0.5 * r @ r)
-    return Residuals(r, mis, round(n_eff), tuple(blocks))
+def _db(x: FloatArray | float) -> float:
+    return float(10.0 * np.log10(max(float(x), 1e-300)))
 
 
 # -------------------------------------------------------------------------------------------------
@@ -447,6 +351,13 @@ class SegmentData:
         The excited band.
     measured
         The measured features.
+    series
+        The measured records on ``grid`` (pitch, acceleration, depths [m, down], tension [N]).
+    groups
+        ``"pitch_psd"`` / ``"accel_psd"`` → the bands of compared bins each PSD row averages
+        (indices into the excited band's bins).
+    options
+        The stated parts of the noise model.
     """
 
     label: str
@@ -459,6 +370,14 @@ class SegmentData:
     tow_accel: FloatArray
     band: Band
     measured: Features
+    series: Series | None = None
+    groups: dict[str, tuple[IntArray, ...]] = field(default_factory=dict)
+    options: NoiseOptions = field(default_factory=NoiseOptions)
+
+    @property
+    def meas_series(self) -> Series:
+        """The measured records (pitch and acceleration only when ``series`` was not set)."""
+        return self.series if self.series is not None else Series(self.pitch, self.accel)
 
 
 def psd_window(duration_s: float) -> float | None:
@@ -470,6 +389,24 @@ def psd_window(duration_s: float) -> float | None:
         The record's length [s].
     """
     return duration_s / 3.0 if duration_s <= SHORT_RECORD_S else None
+
+
+def _slow(ch: ChannelRecord | None, offset_s: float, grid: FloatArray, label: str,
+          opts: NoiseOptions) -> tuple[FloatArray | None, FloatArray | None]:
+    """A slow channel on the grid: (depth [m, down] or tension [N], pressure [Pa] or None)."""
+    if ch is None:
+        return None, None
+    t = ch.t + offset_s
+    if t[0] > grid[0] + 1.0 or t[-1] < grid[-1] - 1.0:
+        o = float(grid[0])
+        raise InputError(None, f"segment {label}",
+                         f"the channel {ch.address} covers {t[0] - o:+.1f}..{t[-1] - o:+.1f} s "
+                         "around the segment, not all of it; choose a segment it covers or leave "
+                         "the channel out ('none')")
+    v = resample(t, ch.values, grid)
+    if ch.kind == "pressure":
+        return hydrostatic_depth(v, rho=opts.water_density, g=opts.gravity, p_atm=opts.p_atm), v
+    return v, None
 
 
 def segment_data(
@@ -484,6 +421,7 @@ def segment_data(
     fs: float = DEFAULT_FS_HZ,
     f_highpass: float | None = None,
     band_db: float = DEFAULT_BAND_DB,
+    options: NoiseOptions | None = None,
 ) -> SegmentData:
     """Cut one segment out of the records and prepare it for fitting.
 
@@ -506,12 +444,18 @@ def segment_data(
         :data:`~trialkit.simulator.calibrate.signals.DEFAULT_HIGHPASS_HZ`).
     band_db
         Span of the excited band [dB].
+    options
+        The stated noise-model parts (density and atmospheric reference turn a pressure into
+        depth); default :class:`~trialkit.simulator.calibrate.residuals.NoiseOptions`.
 
     Raises
     ------
     InputError
         The segment lies outside a record, or is shorter than 20 s.
+    CalibrationError
+        Nothing excites the tow over the segment.
     """
+    opts = options or NoiseOptions()
     spans = {"glider acceleration": (glider.t_acc[0], glider.t_acc[-1]),
              "towed-body pitch": (body.t_pitch[0] + offset_s, body.t_pitch[-1] + offset_s),
              "towed-body IMU": (body.t_acc[0] + offset_s, body.t_acc[-1] + offset_s)}
@@ -527,19 +471,28 @@ def segment_data(
     grid = uniform_grid(t0, t1, fs)
     pitch = resample(body.t_pitch + offset_s, body.pitch, grid)
     accel = resample(body.t_acc + offset_s, body.a_up, grid)
+    rate = None if body.rate is None else resample(body.t_acc + offset_s, body.rate, grid)
     tow = resample(glider.t_acc, glider.a_up, grid)
     band = excited_band(tow, fs, psd_window(t1 - t0), band_db=band_db,
-                        f_highpass=DEFAULT_HIGHPASS_HZ if f_highpass is None else f_highpass)
+                        f_highpass=DEFAULT_HIGHPASS_HZ if f_highpass is None else f_highpass,
+                        label=label)
     f_hp = max(DEFAULT_HIGHPASS_HZ, band.fmin) if f_highpass is None else f_highpass
     drive = make_drive(glider, t0, t1, spinup_s=spinup_s, fs=fs, f_highpass=f_hp)
-    return SegmentData(label, t0, t1, drive, grid, pitch, accel, tow, band,
-                       features(pitch, accel, band))
+    depth, pres = _slow(body.depth, offset_s, grid, label, opts)
+    lead, lpres = _slow(body.lead_depth, offset_s, grid, label, opts)
+    tension, _ = _slow(body.tension, offset_s, grid, label, opts)
+    series = Series(pitch, accel, depth, lead, tension, pres, lpres, rate)
+    meas = features(series, band)
+    groups = {"pitch_psd": psd_groups(meas.pitch_mask if meas.pitch_mask is not None
+                                      else np.ones(len(meas.f), dtype=bool), opts.band_bins),
+              "accel_psd": psd_groups(meas.accel_mask if meas.accel_mask is not None
+                                      else np.ones(len(meas.f), dtype=bool), opts.band_bins)}
+    return SegmentData(label, t0, t1, drive, grid, pitch, accel, tow, band, meas, series, groups,
+                       opts)
 
 
-def simulated_on_grid(
-    resp: Response, seg: SegmentData
-) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """A response's pitch [rad], vertical and tow-point acceleration [m/s²] on the segment's grid.
+def simulated_on_grid(resp: Response, seg: SegmentData) -> Series:
+    """A response's records on the segment's grid (the tow point's acceleration left out).
 
     Parameters
     ----------
@@ -549,17 +502,26 @@ def simulated_on_grid(
         The segment (its grid on the glider's clock, its drive's start).
     """
     ts = seg.grid - seg.drive.t_start
-    return (resample(resp.t_pitch, resp.pitch, ts), resample(resp.t_accel, resp.accel, ts),
-            resample(resp.t_pitch, resp.tow_accel, ts))
+
+    def on(x: FloatArray | None) -> FloatArray | None:
+        return None if x is None else resample(resp.t_pitch, x, ts)
+
+    p = resample(resp.t_pitch, resp.pitch, ts)
+    a = resample(resp.t_accel, resp.accel, ts)
+    if resp.pitch_rate is not None:
+        w = resample(resp.t_accel, resp.pitch_rate, ts)
+    else:  # differentiated at the model's own rate, before the grid's averaging
+        w = resample(resp.t_pitch, np.gradient(resp.pitch, resp.t_pitch), ts)
+    return Series(p, a, on(resp.depth), on(resp.lead_depth), on(resp.tension), rate=w)
 
 
-def simulated_features(resp: Response, seg: SegmentData) -> Features:
+def simulated_features(resp: Response | Series, seg: SegmentData) -> Features:
     """Features of a simulated response over the segment, computed exactly as the measured ones.
 
     Parameters
     ----------
     resp
-        A simulated response.
+        A simulated response, or its records on the segment's grid (:func:`simulated_on_grid`).
     seg
         The segment (band, measured noise floors).
 
@@ -568,10 +530,74 @@ def simulated_features(resp: Response, seg: SegmentData) -> Features:
     CalibrationError
         The simulation returned non-finite values over the segment.
     """
-    p, a, _ = simulated_on_grid(resp, seg)
-    if not (np.all(np.isfinite(p)) and np.all(np.isfinite(a))):
+    s = resp if isinstance(resp, Series) else simulated_on_grid(resp, seg)
+    arrays = [s.pitch, s.accel] + [x for x in (s.depth, s.lead_depth, s.tension) if x is not None]
+    if not all(np.all(np.isfinite(x)) for x in arrays):
         raise CalibrationError("the simulation returned non-finite values over the segment")
-    return features(p, a, seg.band, seg.measured)
+    return features(s, seg.band, seg.measured)
+
+
+def segment_noise(seg: SegmentData, sim: Series) -> SegmentNoise:
+    """The standard error of every row of the segment, from its records and one simulation.
+
+    Parameters
+    ----------
+    seg
+        The segment.
+    sim
+        A simulation driven by the segment's tow-point motion, on its grid
+        (:func:`simulated_on_grid`): the reference for the coherence and the simulated − measured
+        series of the means.
+    """
+    band = seg.band
+    meas = seg.meas_series
+    if not seg.measured.from_rate:
+        meas = replace(meas, rate=None)
+    pang = spectral.welch_psd(meas.pitch, band.fs, segment_s=band.window_s)
+    pp = spectral.welch_psd(meas.spectrum, band.fs, segment_s=band.window_s)
+    pa = spectral.welch_psd(meas.accel, band.fs, segment_s=band.window_s)
+    mask = spectral.band_mask(pp.f, band.fmin - 1e-9, band.fmax + 1e-9)
+    return _segment_noise(meas, sim, pp, pa, pang, mask, seg.groups, band.fs, band.window_s,
+                          (band.fmin, band.fmax), seg.options)
+
+
+def segment_rows(sim: Features, seg: SegmentData, noise: SegmentNoise) -> dict[str, TargetRows]:
+    """Every target's rows on one segment: simulated − measured with their SEs (target units).
+
+    Parameters
+    ----------
+    sim
+        The simulation's features (:func:`simulated_features`).
+    seg
+        The segment (measured features, PSD bands).
+    noise
+        The rows' SEs (:func:`segment_noise`).
+
+    Returns
+    -------
+    dict
+        Target → :class:`~trialkit.simulator.calibrate.residuals.TargetRows`, for the targets the
+        segment and the model both have.
+    """
+    meas = seg.measured
+    out: dict[str, TargetRows] = {}
+
+    def put(name: str, values: FloatArray) -> None:
+        if name in noise.random and len(values):
+            out[name] = TargetRows(name, values, noise.random[name],
+                                   noise.systematic.get(name, {}), noise.corr.get(name))
+
+    put("pitch_psd", psd_rows(sim.pitch_psd, meas.pitch_psd, seg.groups.get("pitch_psd", ())))
+    put("accel_psd", psd_rows(sim.accel_psd, meas.accel_psd, seg.groups.get("accel_psd", ())))
+    put("pitch_mean", np.array([math.degrees(sim.pitch_mean - meas.pitch_mean)]))
+    for name in ("depth_mean", "lead_depth_mean", "tension_mean"):
+        a, b = getattr(sim, name), getattr(meas, name)
+        if a is not None and b is not None:
+            put(name, np.array([a - b]))
+    put("pitch_variance", np.array([_db(sim.pitch_variance) - _db(meas.pitch_variance)]))
+    dfreq = (sim.dominant_frequency - meas.dominant_frequency) / meas.df
+    put("dominant_frequency", np.array([dfreq if math.isfinite(dfreq) else 0.0]))
+    return out
 
 
 __all__ = [
@@ -582,15 +608,14 @@ __all__ = [
     "TARGETS",
     "Band",
     "Features",
-    "ResidualBlock",
-    "Residuals",
     "SegmentData",
     "excited_band",
     "features",
     "make_drive",
     "psd_window",
-    "residuals",
     "segment_data",
+    "segment_noise",
+    "segment_rows",
     "simulated_features",
     "simulated_on_grid",
 ]

@@ -66,7 +66,11 @@ class Response:
 
     ``pitch`` [rad] at ``t_pitch``, vertical acceleration ``accel`` [m/s², up, as an IMU on the
     body reads it] at ``t_accel``, the tow point's vertical acceleration ``tow_accel`` [m/s²] at
-    ``t_pitch``, and the model's own compute time ``wall_s`` [s].
+    ``t_pitch``, and the model's own compute time ``wall_s`` [s]. A model that has them also
+    gives, at ``t_pitch``, the towed body's depth ``depth`` [m, positive down], the lead fish's
+    ``lead_depth`` [m, positive down] and the tow tension ``tension`` [N], and at ``t_accel`` the
+    pitch rate ``pitch_rate`` [rad/s] as the body's gyro reads it (``None`` otherwise: the pitch is
+    then differentiated).
 
     Attributes
     ----------
@@ -82,6 +86,13 @@ class Response:
         The tow point's vertical acceleration [m/s², up] at ``t_pitch``.
     wall_s
         The model's compute time for the run [s].
+    depth, lead_depth
+        The towed body's and the lead fish's depth [m, positive down] at ``t_pitch`` (``None`` when the
+        model does not give them).
+    tension
+        The tow tension [N] at ``t_pitch`` (``None`` when not given).
+    pitch_rate
+        The pitch rate [rad/s] at ``t_accel`` as the body's gyro reads it (``None``: differentiated).
     """
 
     t_pitch: FloatArray
@@ -90,6 +101,10 @@ class Response:
     accel: FloatArray
     tow_accel: FloatArray
     wall_s: float = 0.0
+    depth: FloatArray | None = None
+    lead_depth: FloatArray | None = None
+    tension: FloatArray | None = None
+    pitch_rate: FloatArray | None = None
 
 
 class Model(Protocol):
@@ -167,6 +182,12 @@ def ok(r: Response | str) -> Response:
 class TowsimModel:
     """The bundled simulator (:mod:`towsim`) as a calibration model.
 
+    The configuration keeps its inheritances (:func:`adapter.config_tree`): a fitted key that
+    others copy changes them too (the wave section's cable properties copy the vertical cable's
+    unless the configuration sets them), exactly as ``--set`` on the configuration would, so a
+    fit of ``vertical_cable.normal_drag`` means what a RUN made with ``--set
+    vertical_cable.normal_drag=…`` means.
+
     Parameters
     ----------
     config
@@ -175,12 +196,34 @@ class TowsimModel:
 
     def __init__(self, config: Any) -> None:
         cfg = adapter.load_config(config)
-        self.config: dict[str, Any] = cfg.to_dict()
+        self.config: dict[str, Any] = adapter.config_tree(config)
         self.name = cfg.name
+        self._resolved = cfg
+        self._own_imu_rate = float(cfg["run.imu_rate"])
 
     def _get(self, key: str) -> Any:
-        sec, _, name = key.partition(".")
-        return self.config[sec][name]
+        return self._resolved[key]
+
+    def sampled_like(self, imu_rate: float) -> TowsimModel:
+        """The same model with its IMU sampled at ``imu_rate`` [Hz], the trial's own IMU rate.
+
+        The simulator's IMU takes every k-th sample of the dynamics, so whatever the towed body
+        does above half its rate aliases into the record; sampling the simulated IMU as the trial's
+        was sampled makes the two alias alike (a RUN's is sampled the same way; an anti-aliased
+        sea-trial IMU at tens of Hz sees nothing of the kind in the wave band).
+
+        Parameters
+        ----------
+        imu_rate
+            The trial's towed-body IMU rate [Hz].
+        """
+        tree = {s: dict(v) for s, v in self.config.items()}
+        tree["run"]["imu_rate"] = float(imu_rate)
+        out = TowsimModel.__new__(TowsimModel)
+        out.config, out.name = tree, self.name
+        out._resolved = adapter.load_config(tree, name=self.name)
+        out._own_imu_rate = self._own_imu_rate
+        return out
 
     def _cfg(self, values: Mapping[str, float], drive: Drive | None = None, *,
              quiet: bool = False) -> Config:
@@ -213,7 +256,7 @@ class TowsimModel:
         sec, _, key = name.partition(".")
         if sec not in self.config or key not in self.config[sec]:
             adapter.load_config(self.config, {name: 0})
-        v = self.config[sec][key]
+        v = self._get(name)
         if isinstance(v, bool) or not isinstance(v, int | float):
             raise ConfigError(f"{name} = {v!r}: not a number, cannot be fitted")
         return float(v)
@@ -227,6 +270,16 @@ class TowsimModel:
             Configuration key → value (the key's unit).
         """
         self._cfg(values)
+
+    def key_range(self, name: str) -> tuple[float | None, float | None, bool, str]:
+        """The key's valid range as the simulator's schema states it (:func:`adapter.key_range`).
+
+        Parameters
+        ----------
+        name
+            The configuration key.
+        """
+        return adapter.key_range(name)
 
     def limit(self, name: str, lo: float, hi: float) -> tuple[float, float]:
         """Narrow physical bounds by the configuration's cross-key rules.
@@ -287,6 +340,8 @@ class TowsimModel:
     def fitted_config(self, values: Mapping[str, float], speed: float) -> Config:
         """The configuration with fitted ``values`` and the segment's mean tow speed.
 
+        Its IMU rate is the starting configuration's own (not the trial's, :meth:`sampled_like`).
+
         Parameters
         ----------
         values
@@ -294,7 +349,8 @@ class TowsimModel:
         speed
             Tow speed [m/s].
         """
-        return self._cfg({**values, adapter.TOW_SPEED: speed})
+        return self._cfg({**values, adapter.TOW_SPEED: speed,
+                          "run.imu_rate": self._own_imu_rate})
 
 
 def _cols(streams: Mapping[str, Any], name: str) -> dict[str, FloatArray]:
@@ -308,9 +364,11 @@ def _cols(streams: Mapping[str, Any], name: str) -> dict[str, FloatArray]:
 def response_from_streams(streams: Mapping[str, Any], wall_s: float = 0.0) -> Response:
     """The towed-body :class:`Response` from a RUN's streams.
 
-    Pitch from ``sim/towed_body``, the IMU-derived vertical acceleration (as
-    :func:`trialkit.simulator.calibrate.records.body_record` reads a measured IMU) from
-    ``sim/imu``, the tow point's vertical acceleration from ``sim/tow_point``.
+    Pitch and depth (−z) from ``sim/towed_body``, the IMU-derived vertical acceleration (as
+    :func:`trialkit.simulator.calibrate.records.body_record` reads a measured IMU) and the pitch
+    rate (``gyro_y``) from ``sim/imu``, the tow point's vertical acceleration from
+    ``sim/tow_point``, the lead fish's depth from ``sim/lead_fish`` and the tow tension from
+    ``sim/tension`` where present.
 
     Parameters
     ----------
@@ -326,8 +384,18 @@ def response_from_streams(streams: Mapping[str, Any], wall_s: float = 0.0) -> Re
     pitch_at_imu = np.interp(imu["t"], body["t"], body["pitch"])
     a_up = vertical_acceleration(imu["accel_x"], imu["accel_z"], pitch_at_imu,
                                  accel_y=imu.get("accel_y", 0.0))
-    return Response(body["t"], body["pitch"], imu["t"], a_up,
-                    np.interp(body["t"], tow["t"], tow["az"]), wall_s)
+    tb = body["t"]
+    depth = -body["z"] if "z" in body else None
+    lead = tension = None
+    if "sim/lead_fish" in streams or "lead_fish" in streams:
+        lf = _cols(streams, "sim/lead_fish")
+        lead = -np.interp(tb, lf["t"], lf["z"])
+    if "sim/tension" in streams or "tension" in streams:
+        tt = _cols(streams, "sim/tension")
+        tension = np.interp(tb, tt["t"], tt["tow_tension"])
+    rate = imu.get("gyro_y")
+    return Response(tb, body["pitch"], imu["t"], a_up, np.interp(tb, tow["t"], tow["az"]), wall_s,
+                    depth, lead, tension, rate)
 
 
 __all__ = ["Drive", "Model", "Response", "TowsimModel", "ok", "response_from_streams", "run_task"]

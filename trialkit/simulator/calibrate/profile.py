@@ -136,6 +136,10 @@ class ProfileInterval:
         Residual evaluations spent on this parameter.
     points
         The profile as computed: (u, Δχ²) pairs in fitting coordinates.
+    lower_point, upper_point
+        The full coordinate vector u at each found end (the profiled coordinate at the crossing,
+        the others at the nearest computed profile optimum), ``None`` where no end was found; what
+        a caller verifies a surrogate's crossing with.
     """
 
     name: str
@@ -150,6 +154,8 @@ class ProfileInterval:
     extrapolated: bool
     nfev: int
     points: list[tuple[float, float]] = field(repr=False)
+    lower_point: FloatArray | None = field(default=None, repr=False)
+    upper_point: FloatArray | None = field(default=None, repr=False)
 
     def text(self, fmt: str = ".4g") -> str:
         """``"[a, b]"``, ``"≥ a"``, ``"≤ b"`` or ``"unbounded within [lo, hi]"`` (``?``: budget)."""
@@ -301,6 +307,8 @@ def profile_intervals(
     trust_radius: npt.ArrayLike | None = None,
     surrogate: bool = False,
     inner_options: Mapping[str, Any] | None = None,
+    restart: bool = True,
+    root_tol: float = ROOT_FTOL,
     _restarted: bool = False,
 ) -> ProfileResult:
     """Profile-likelihood intervals of every (or the ``which``) fitted parameter.
@@ -349,7 +357,17 @@ def profile_intervals(
         Record that ``residuals`` is a surrogate model.
     inner_options
         Extra keyword arguments of :func:`scipy.optimize.least_squares` for the inner fits
-        (default ``ftol = xtol = gtol = 1e-8``).
+        (default ``ftol = xtol = gtol = 1e-8``). Each inner fit starts from the nearest profile
+        point computed, its nuisances moved along the covariance's regression on the profiled
+        coordinate (cov[j, i]/cov[i, i] per unit of it), which for a near-quadratic misfit is
+        already the nuisance optimum.
+    restart
+        When a lower minimum turns up while profiling, re-fit from it and profile again (once);
+        ``False``: only report it in ``better_minimum``.
+    root_tol
+        A crossing is accepted when √Δχ² is within this fraction of √q (default
+        :data:`ROOT_FTOL`, Δχ² within ±1 %); any profile point, the bracketing ones included,
+        that lands there ends its side.
 
     Returns
     -------
@@ -420,6 +438,10 @@ def profile_intervals(
         """χ²_p(t) and the nuisance optimum (full u)."""
         free = [k for k in range(n) if k != i]
         full = start.copy()
+        if math.isfinite(c[i, i]) and c[i, i] > 0:
+            beta = c[free, i] / c[i, i]
+            if np.all(np.isfinite(beta)):
+                full[free] = full[free] + beta * (t - start[i])
         full[i] = t
         if not free:
             r = cnt.r(full)
@@ -456,7 +478,8 @@ def profile_intervals(
         for sgn in (-1, 1):
             bound = float(lb[i] if sgn < 0 else ub[i])
             try:
-                sides[sgn] = _side(i, sgn, u0, bound, sig_w[i], q, xtol, chi2_min, pts, profile_at)
+                sides[sgn] = _side(i, sgn, u0, bound, sig_w[i], q, xtol, chi2_min, pts, profile_at,
+                                   root_tol)
             except BudgetExhausted:
                 sides[sgn] = (None, "budget")
         lo_u, lo_k = sides[-1]
@@ -474,19 +497,29 @@ def profile_intervals(
                 lo_k == "bound" and u0[i] - lb[i] > rad[i]) or (hi_k == "bound" and ub[i] - u0[i] > rad[i])
         g = fu[i]
         ends = [(None if lo_u is None else g(lo_u), lo_k), (None if hi_u is None else g(hi_u), hi_k)]
+        end_pts: list[FloatArray | None] = []
+        for t_end in (lo_u, hi_u):
+            if t_end is None:
+                end_pts.append(None)
+                continue
+            near = min(pts, key=lambda s: abs(s - t_end))
+            full_end = pts[near][1].copy()
+            full_end[i] = t_end
+            end_pts.append(full_end)
         b_lo, b_hi = _value(g, float(lb[i])), _value(g, float(ub[i]))
         wl, wh = _value(g, float(w_lo)), _value(g, float(w_hi))
         if b_lo > b_hi:  # a decreasing map (a negative parameter): the sides swap
             ends.reverse()
+            end_pts.reverse()
             b_lo, b_hi, wl, wh = b_hi, b_lo, wh, wl
         intervals.append(ProfileInterval(
             nm[i], g(float(u0[i])), ends[0][0], ends[1][0], ends[0][1], ends[1][1], (b_lo, b_hi),
             (wl, wh), bool(quad), bool(extrap), cnt.nfev - n0,
-            sorted((t, v[0]) for t, v in pts.items())))
+            sorted((t, v[0]) for t, v in pts.items()), end_pts[0], end_pts[1]))
     result = ProfileResult(intervals, level, q, chi2_min, nu, p_value, scaled,
                            s2 if scaled else 1.0, reason, cnt.nfev, None, surrogate)
     if best.u is not None:
-        if not _restarted:
+        if restart and not _restarted:
             # the fit had not converged: re-fit every parameter from the better point, start again
             try:
                 span = ub - lb
@@ -500,7 +533,7 @@ def profile_intervals(
                     residuals, bu, lb, ub, names=names, from_u=from_u, level=level, jac=jac,
                     jac_columns=jac_columns, cov=None, dof=dof, scale=scale, which=which,
                     max_nfev=remaining, xtol=xtol, trust_radius=trust_radius, surrogate=surrogate,
-                    inner_options=inner_options, _restarted=True)
+                    inner_options=inner_options, root_tol=root_tol, _restarted=True)
             except BudgetExhausted:
                 result.better_minimum = best.u
                 return result
@@ -515,6 +548,7 @@ def _side(
     i: int, sgn: int, u0: FloatArray, bound: float, sig: float, q: float, xtol: float,
     chi2_min: float, pts: dict[float, tuple[float, FloatArray]],
     profile_at: Callable[[int, float, FloatArray], tuple[float, FloatArray]],
+    root_tol: float = ROOT_FTOL,
 ) -> tuple[float | None, Side]:
     """One side of one parameter's interval: (the crossing in u or None, its kind)."""
     room = min(abs(bound - u0[i]), UNBOUNDED_SPAN)
@@ -535,21 +569,26 @@ def _side(
         return chi - chi2_min
 
     prev, dprev = float(u0[i]), 0.0
+    sq = math.sqrt(q)
     while True:
         t = float(u0[i] + sgn * d)
         dv = delta(t)
+        if abs(math.sqrt(max(dv, 0.0)) - sq) < root_tol * sq:
+            return t, "crossing"
         if dv >= q:
             break
         if d >= room:
             return None, "bound"
         prev, dprev = t, dv
-        grow = math.sqrt(q / dv) * 1.1 if dv > 0 else MAX_GROWTH
-        d = min(d * min(max(grow, 1.5), MAX_GROWTH), room)
-    return _crossing(delta, prev, dprev, t, dv, q, xtol), "crossing"
+        # a quadratic profile crosses at d·√(q/Δχ²): aim a hair beyond it, so that the next
+        # point either lands within the tolerance or brackets the crossing
+        grow = math.sqrt(q / dv) * (1.0 + root_tol) if dv > 0 else MAX_GROWTH
+        d = min(d * min(max(grow, 1.05), MAX_GROWTH), room)
+    return _crossing(delta, prev, dprev, t, dv, q, xtol, root_tol), "crossing"
 
 
 def _crossing(delta: Callable[[float], float], a: float, da: float, b: float, db: float, q: float,
-              xtol: float) -> float:
+              xtol: float, root_tol: float = ROOT_FTOL) -> float:
     """Where Δχ²_p = q between a (below) and b (above) [u units].
 
     The Illinois variant of regula falsi on the signed root g = √Δχ² − √q, a straight line for a
@@ -564,7 +603,7 @@ def _crossing(delta: Callable[[float], float], a: float, da: float, b: float, db
             break
         c = b - gb * (b - a) / (gb - ga)
         gc = math.sqrt(max(delta(c), 0.0)) - sq
-        if abs(gc) < ROOT_FTOL * sq:
+        if abs(gc) < root_tol * sq:
             return c
         if (gc < 0) == (ga < 0):
             a, ga = c, gc

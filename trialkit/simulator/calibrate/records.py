@@ -1,10 +1,13 @@
 """What the trial measured: the glider's and the towed body's records, read from a :class:`Trial`.
 
 :func:`glider_record` finds the glider's vertical acceleration, speed over ground and (when given) a
-tow-point depth record; :func:`body_record` the towed body's pitch and vertical acceleration. A
-simulator RUN needs no mapping (its ``sim/tow_point``, ``sim/imu`` and ``sim/towed_body`` streams);
-a sea trial with several candidate streams names them (``glider``, ``imu``, ``pitch``, ``depth``).
-Every value is converted to SI through :mod:`trialkit.units`.
+tow-point depth record; :func:`body_record` the towed body's pitch and vertical acceleration, and
+the slow channels that pin the steady tow (:func:`channel_record`): the towed body's depth (from a
+pressure sensor, or a depth channel), the lead fish's depth and the tow tension, where logged. A
+simulator RUN needs no mapping (its ``sim/tow_point``, ``sim/imu``, ``sim/towed_body``,
+``sim/lead_fish`` and ``sim/tension`` streams); a sea trial with several candidate streams names them
+(``glider``, ``imu``, ``pitch``, ``depth``, ``body_depth``, ``lead_depth``, ``tension``). Every value
+is converted to SI through :mod:`trialkit.units`.
 """
 
 from __future__ import annotations
@@ -17,10 +20,117 @@ import numpy.typing as npt
 from ...errors import InputError
 from ...spans import parse_span, split_address
 from ...store import Trial
-from ...units import to_si
+from ...units import normalise, si_unit, to_si
 from .signals import vertical_acceleration
 
 FloatArray = npt.NDArray[np.float64]
+
+PRESSURE_COLUMNS: tuple[str, ...] = ("fluid_pressure", "press_abs", "Press", "pressure")
+"""Columns read as the towed body's pressure when none is named: ROS ``sensor_msgs/FluidPressure``
+``fluid_pressure`` [Pa], MAVLink ``SCALED_PRESSURE*.press_abs`` [hPa], DataFlash ``BARO.Press``
+[Pa], or a CSV ``pressure`` column (with its unit)."""
+
+
+@dataclass(frozen=True)
+class ChannelRecord:
+    """One slow channel of the trial (depth, pressure or tension), in SI, on its recorder's clock.
+
+    Attributes
+    ----------
+    t
+        Sample times [s].
+    values
+        Samples in SI: pressure [Pa] (``kind="pressure"``), depth [m, positive down]
+        (``kind="depth"``) or force [N] (``kind="force"``).
+    kind
+        ``"pressure"``, ``"depth"`` or ``"force"``.
+    address
+        ``STREAM:CHANNEL`` it came from (a RUN's ``sim/towed_body:z`` is read as −z).
+    unit
+        The unit stored in the trial.
+    """
+
+    t: FloatArray
+    values: FloatArray
+    kind: str
+    address: str
+    unit: str
+
+
+def _kind_of(unit: str) -> str | None:
+    try:
+        si = si_unit(unit)
+    except KeyError:
+        return None
+    return {"Pa": "pressure", "m": "depth", "N": "force"}.get(si)
+
+
+def channel_record(trial: Trial, address: str, *, what: str, expect: tuple[str, ...],
+                   param: str) -> ChannelRecord:
+    """Read one slow channel and check that its unit is one calibration can use.
+
+    Parameters
+    ----------
+    trial
+        The trial.
+    address
+        ``STREAM:CHANNEL``; a depth [m] is positive down.
+    what
+        What the channel is, for messages (``"towed-body depth"``).
+    expect
+        The kinds accepted (``("pressure", "depth")`` or ``("force",)``).
+    param
+        The parameter the address came from, named in errors.
+
+    Raises
+    ------
+    InputError
+        No such channel, a channel without a unit or with a unit of another quantity, or a depth
+        channel whose mean is above the surface (not positive down).
+    """
+    key, ch = split_address(address, parameter=param)
+    try:
+        key = trial.resolve(key)
+        unit = trial.units(key)[ch]
+    except KeyError:
+        raise InputError(trial.path, f"`{param}` {address!r}",
+                         f"no channel {ch!r} in stream {key!r}") from None
+    except InputError as e:
+        raise InputError(trial.path, f"`{param}` {address!r}", e.expected) from None
+    wanted = " or ".join({"pressure": "a pressure (Pa, hPa, mbar, bar)", "depth":
+                          "a depth (m, positive down)", "force": "a force (N)"}[k] for k in expect)
+    if not normalise(unit):
+        raise InputError(trial.path, f"{what} channel {key}:{ch}",
+                         f"has no unit; expected {wanted} (give the unit in the source, e.g. a CSV "
+                         "header 'depth [m]')")
+    kind = _kind_of(unit)
+    if kind not in expect:
+        raise InputError(trial.path, f"{what} channel {key}:{ch}",
+                         f"unit {unit!r} is not {wanted}")
+    t = _t(trial, key)
+    v = _si(trial, key, ch)
+    if kind == "depth" and key.startswith("sim/") and ch == "z":
+        v = -v  # a RUN's z is up
+    ok = np.isfinite(t) & np.isfinite(v)
+    if not np.any(ok):
+        raise InputError(trial.path, f"{what} channel {key}:{ch}", "has no finite sample")
+    if kind == "depth" and float(np.mean(v[ok])) < -0.5:
+        raise InputError(trial.path, f"{what} channel {key}:{ch}",
+                         f"reads {float(np.mean(v[ok])):.2f} m on average: expected a depth, "
+                         "positive down")
+    return ChannelRecord(t[ok], v[ok], str(kind), f"{key}:{ch}", unit)
+
+
+def _pressure_channel(trial: Trial, source: str) -> str | None:
+    """The one pressure channel of the towed body's own recorder (``source``), if exactly one."""
+    found = []
+    for k in trial.streams:
+        if not k.startswith(source + "/") and k != source:
+            continue
+        for c, u in trial.units(k).items():
+            if c in PRESSURE_COLUMNS and _kind_of(u) == "pressure":
+                found.append(f"{k}:{c}")
+    return found[0] if len(found) == 1 else None
 
 @dataclass
 class GliderRecord:
@@ -95,6 +205,12 @@ class BodyRecord:
         ``"utc"`` or ``"source"``.
     clock
         The recorder (source name) whose clock the times are on.
+    depth, lead_depth, tension
+        The towed body's pressure or depth, the lead fish's, and the tow tension, where logged
+        (``None`` otherwise); on the same clock as the IMU.
+    rate
+        Pitch rate [rad/s] from the IMU's gyro at ``t_acc`` (body y axis, nose up positive), or
+        ``None`` when the IMU has no gyro (or only zeros).
     """
 
     t_pitch: FloatArray
@@ -104,6 +220,10 @@ class BodyRecord:
     streams: dict[str, str] = field(default_factory=dict)
     time_base: str = "source"
     clock: str = ""
+    depth: ChannelRecord | None = None
+    lead_depth: ChannelRecord | None = None
+    tension: ChannelRecord | None = None
+    rate: FloatArray | None = None
 
 
 _GLIDER_IMU = ("RAW_IMU", "SCALED_IMU", "SCALED_IMU2", "SCALED_IMU3", "HIGHRES_IMU")
@@ -234,8 +354,10 @@ def glider_record(
     return rec
 
 
-def body_record(trial: Trial, imu: str | None = None, *, pitch: str | None = None) -> BodyRecord:
-    """Read the towed body's pitch and vertical acceleration from a trial.
+def body_record(trial: Trial, imu: str | None = None, *, pitch: str | None = None,
+                body_depth: str | None = None, lead_depth: str | None = None,
+                tension: str | None = None) -> BodyRecord:
+    """Read the towed body's pitch, vertical acceleration and slow channels from a trial.
 
     Parameters
     ----------
@@ -249,6 +371,24 @@ def body_record(trial: Trial, imu: str | None = None, *, pitch: str | None = Non
     pitch
         ``STREAM:CHANNEL`` of pitch [rad or deg]. Default: ``attitude:pitch`` (from
         ``trialkit attitude``) when present, else a RUN's ``sim/towed_body:pitch``.
+    body_depth
+        ``STREAM:CHANNEL`` of the towed body's depth: a pressure (absolute, Pa/hPa/mbar/bar; turned
+        into depth by calibration with a stated density and atmospheric reference) or a depth [m,
+        positive down]. Default: a RUN's ``sim/towed_body:z``; for a sea trial the one pressure
+        channel (:data:`PRESSURE_COLUMNS`) of the towed-body IMU's own recorder, if there is
+        exactly one; ``"none"``: do not use one.
+    lead_depth
+        ``STREAM:CHANNEL`` of the lead fish's pressure or depth (default: a RUN's
+        ``sim/lead_fish:z``; ``"none"``: do not use it).
+    tension
+        ``STREAM:CHANNEL`` of the tow tension [N] (default: a RUN's ``sim/tension:tow_tension``;
+        ``"none"``: do not use it).
+
+    Raises
+    ------
+    InputError
+        Missing streams (with the mapping parameters to name them), a slow channel without a unit
+        or of the wrong quantity (:func:`channel_record`).
     """
     streams = trial.streams
     if imu is None:
@@ -296,11 +436,49 @@ def body_record(trial: Trial, imu: str | None = None, *, pitch: str | None = Non
     if pk == "attitude" and "roll" in trial.units("attitude"):
         roll = np.interp(t_acc, tp, _si(trial, "attitude", "roll"))
     a_up = vertical_acceleration(fx, fz, np.interp(t_acc, tp, pv), accel_y=fy, roll=roll)
-    return BodyRecord(tp, pv, t_acc, a_up,
-                      {"imu": f"{imu}:{','.join(trip)}", "pitch": pitch},
-                      trial.info(imu)["time_base"], _clock_of(trial, imu))
+    rec = BodyRecord(tp, pv, t_acc, a_up, {"imu": f"{imu}:{','.join(trip)}", "pitch": pitch},
+                     trial.info(imu)["time_base"], _clock_of(trial, imu))
+    gyro = next((n for n in ("gyro_y", "angular_velocity.y", "ygyro") if n in cols), None)
+    if gyro is not None:
+        wy = _si(trial, imu, gyro)
+        if gyro.startswith("angular_velocity"):  # ROS FLU: about the left axis, nose down
+            wy = -wy
+        if np.any(wy != 0) and np.all(np.isfinite(wy)):
+            rec.rate = wy
+            rec.streams["pitch_rate"] = f"{imu}:{gyro}"
+    run = is_run(trial)
+    src = imu.split("/")[0]
+    defaults = {
+        "body_depth": ("sim/towed_body:z" if run and "sim/towed_body" in streams
+                       else None if run else _pressure_channel(trial, src)),
+        "lead_depth": "sim/lead_fish:z" if run and "sim/lead_fish" in streams else None,
+        "tension": "sim/tension:tow_tension" if run and "sim/tension" in streams else None,
+    }
+    given = {"body_depth": body_depth, "lead_depth": lead_depth, "tension": tension}
+    for name, what, expect in (("body_depth", "towed-body depth", ("pressure", "depth")),
+                               ("lead_depth", "lead-fish depth", ("pressure", "depth")),
+                               ("tension", "tow tension", ("force",))):
+        addr = given[name]
+        if addr is not None and addr.lower() == "none":
+            continue
+        explicit = addr is not None
+        addr = addr if explicit else defaults[name]
+        if addr is None:
+            continue
+        if not explicit:
+            try:
+                k, c = split_address(addr)
+                if c not in trial.units(trial.resolve(k)):
+                    continue
+            except (InputError, KeyError):
+                continue
+        ch = channel_record(trial, addr, what=what, expect=expect, param=name)
+        setattr(rec, {"body_depth": "depth"}.get(name, name), ch)
+        rec.streams[name] = ch.address
+    return rec
 
 
 
 
-__all__ = ["BodyRecord", "GliderRecord", "body_record", "glider_record", "is_run"]
+__all__ = ["PRESSURE_COLUMNS", "BodyRecord", "ChannelRecord", "GliderRecord", "body_record",
+           "channel_record", "glider_record", "is_run"]
