@@ -11,7 +11,9 @@ smoother), as on a sea trial. :func:`trialkit.simulator.calibrate.calibrate` fit
 parameters from the baseline configuration over a 120 s segment.
 
 Counted per (trial, parameter): held (the identifiability analysis found the data cannot identify
-it; no interval), fitted, covered (the 95 % interval contains the truth), and for a parameter
+it, or the fit left its profile open; no interval), fitted (an interval: identified to ±15 %, or
+constrained but not identified, in which case it is held in FITTED.toml but its interval is
+reported and counted here), covered (the 95 % interval contains the truth), and for a parameter
 reported identified whether the fitted value is within 15 % of the truth.
 
     python benchmarks/bench_calibration_coverage.py [--trials 20] [--workers 2] [--out results.jsonl]
@@ -121,7 +123,16 @@ def run_trial(spec: dict[str, Any], work: Path, workers: int | None) -> dict[str
                              "covered": bool(p.ci95[0] <= t <= p.ci95[1]),
                              "rel_error": abs(p.value / t - 1.0)})
     for h in res.held:
-        out["pairs"].append({"name": h.name, "status": "held", "truth": spec["truth"][h.name],
+        t = spec["truth"][h.name]
+        if h.ci95 is not None:  # constrained by the fit, not identified: held, with an interval
+            assert h.fitted_value is not None
+            out["pairs"].append({"name": h.name, "status": "constrained", "truth": t,
+                                 "value": h.fitted_value, "interval": h.interval,
+                                 "ci95": list(h.ci95), "method": "profile",
+                                 "identifiable": False, "covered": bool(h.ci95[0] <= t <= h.ci95[1]),
+                                 "rel_error": abs(h.fitted_value / t - 1.0)})
+            continue
+        out["pairs"].append({"name": h.name, "status": "held", "truth": t,
                              "value": h.value, "verdict": h.verdict, "reason": h.reason})
     return out
 
@@ -134,7 +145,7 @@ def table(results: list[dict[str, Any]]) -> tuple[str, bool]:
         pr = [p for r in results for p in r["pairs"] if p["name"] == name]
         if not pr:
             continue
-        fitted = [p for p in pr if p["status"] == "fitted"]
+        fitted = [p for p in pr if p["status"] in ("fitted", "constrained")]
         cov = sum(p["covered"] for p in fitted)
         ident = [p for p in fitted if p["identifiable"]]
         within = sum(p["rel_error"] <= 0.15 for p in ident)
@@ -177,7 +188,8 @@ def main() -> int:
         line = ", ".join(
             f"{p['name'].split('.')[-1]} {p['truth']:.4g}→"
             + (f"{p['value']:.4g} {p['interval']} {'✓' if p['covered'] else '✗'}"
-               if p["status"] == "fitted" else "held")
+               + ("" if p["status"] == "fitted" else " (constrained, held)")
+               if p["status"] in ("fitted", "constrained") else "held")
             for p in r["pairs"])
         chi = r["chi2"]
         print(f"trial {k:2d} ({r['wall_s']:5.1f} s, {r['runs']} runs, χ²/ν "

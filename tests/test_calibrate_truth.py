@@ -377,7 +377,7 @@ def test_small_coverage(tmp_path: Path) -> None:
     import bench_calibration_coverage as bench
 
     results = [bench.run_trial(bench.draw(k), tmp_path, 2) for k in (7, 11, 13)]
-    pairs = [p for r in results for p in r["pairs"] if p["status"] == "fitted"]
+    pairs = [p for r in results for p in r["pairs"] if p["status"] in ("fitted", "constrained")]
     assert pairs
     covered = sum(p["covered"] for p in pairs)
     assert covered >= len(pairs) - 1, pairs

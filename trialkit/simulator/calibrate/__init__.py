@@ -629,10 +629,11 @@ def calibrate(
             raise CalibrationError(
                 f"the fit did not converge in {res.evaluations} simulator runs ({res.message}); "
                 "fit fewer `params`, give a longer `segment`, or raise `max_evals`")
-        if clock.method.startswith("xcorr") and res.values:
+        if clock.method.startswith("xcorr") and res.joint_values:
             # measured again against the fitted model (the rows are spectra and means, which a
             # fraction of a second does not change: the fit stands)
-            again = align(gl, bo, t0, t1, reference=lambda: reference({**start, **res.values}),
+            again = align(gl, bo, t0, t1, reference=lambda: reference({**start,
+                                                                       **res.joint_values}),
                           fs=fs)
             moved = abs(again.offset_s - clock.offset_s)
             clock = replace(again, uncertainty_s=math.hypot(again.uncertainty_s, 0.5 * moved))
@@ -640,7 +641,7 @@ def calibrate(
         vals = [cut(_label(a, b, origin), a, b, clock.offset_s) for a, b in st.vspans]
         scale = res.chi2.scale_factor if res.chi2 is not None and res.chi2.scaled else 1.0
         if vals:
-            res.validation = validate_segments(mdl, start, {**start, **res.values}, vals, w,
+            res.validation = validate_segments(mdl, start, {**start, **res.joint_values}, vals, w,
                                                runner, specs=res.free_specs, v_hat=res.v_hat,
                                                cov=res.covariance)
             res.evaluations += (2 + len(res.free_specs)) * len(vals)

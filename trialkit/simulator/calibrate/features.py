@@ -312,7 +312,7 @@ def features(series: Series, band: Band, measured: Features | None = None) -> Fe
         span = 10 ** (-band.band_db / 10)
 
         def keep(p: FloatArray, floor: float) -> npt.NDArray[np.bool_]:
-            return (p >= snr * floor) & (p >= span * float(p.max(initial=0.0)))
+            return (p > 0) & (p >= snr * floor) & (p >= span * float(p.max(initial=0.0)))
 
         return Features(pp.f[m], pp.pxx[m], pa.pxx[m], float(np.mean(pitch)),
                         pang.variance(fmin=0.5 * pang.df), fd, pp.df, fp, fa, keep(pp.pxx[m], fp),

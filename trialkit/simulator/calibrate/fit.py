@@ -178,6 +178,14 @@ class HeldParameter:
         Why, in words (the identifiability analysis' reason).
     suggestions
         Candidate targets with the marginal σ_log each would give and whether it would identify it.
+    sigma_consider
+        The 1σ [fitting units; ln for a log parameter] its held value is taken to have when its
+        uncertainty is carried into the fitted parameters (:func:`consider`): :data:`CONSIDER_SIGMA`
+        (×/÷ 2 at 95 %) before a fit; for one a fit constrained but did not identify, its
+        configured value's distance from that fit's estimate and the fit's 1σ in quadrature.
+    fitted_value, ci95, interval
+        For one a fit constrained but did not identify: the fit's estimate, its 95 % interval
+        as numbers and as text (the key's unit); ``None``/``""`` otherwise.
     """
 
     name: str
@@ -185,6 +193,10 @@ class HeldParameter:
     verdict: str
     reason: str
     suggestions: list[dict[str, Any]] = field(default_factory=list)
+    sigma_consider: float = identify.SIGMA_IDENTIFIED
+    fitted_value: float | None = None
+    ci95: tuple[float, float] | None = None
+    interval: str = ""
 
     @property
     def identifiable(self) -> bool:
@@ -209,7 +221,10 @@ class HeldParameter:
         """The held parameter as JSON-ready values."""
         return {"name": self.name, "value": self.value, "verdict": self.verdict,
                 "reason": self.reason, "suggestions": self.suggestions,
-                "would_be_identified_by": self.would_identify()}
+                "would_be_identified_by": self.would_identify(),
+                "sigma_consider": self.sigma_consider, "fitted_value": self.fitted_value,
+                "ci95": None if self.ci95 is None else list(self.ci95),
+                "interval": self.interval}
 
 
 @dataclass
@@ -354,7 +369,8 @@ class SegmentFit:
     Attributes
     ----------
     values
-        Key → fitted value (the key's unit); held parameters are not in it.
+        Key → fitted value (the key's unit) of the identified parameters: what FITTED.toml
+        writes; held (and constrained) parameters are not in it.
     parameters
         Fitted parameters with their intervals and verdicts.
     held
@@ -391,6 +407,10 @@ class SegmentFit:
         The fitted parameters' covariance in fitting coordinates (scaled as the intervals, the
         held parameters' part included), their specs and best fit: what a held-out segment's
         prediction is uncertain by (:mod:`.validation`).
+    joint_values
+        Every parameter free in the final fit at its estimate (the identified ones, and those
+        the fit constrained but did not identify, which are listed as held): the fit the
+        validation judges.
     """
 
     values: dict[str, float]
@@ -415,6 +435,7 @@ class SegmentFit:
     covariance: FloatArray | None = field(default=None, repr=False)
     free_specs: list[ParamSpec] = field(default_factory=list, repr=False)
     v_hat: FloatArray | None = field(default=None, repr=False)
+    joint_values: dict[str, float] = field(default_factory=dict)
 
 
 # =================================================================================================
@@ -628,9 +649,10 @@ class _Share:
 
 
 class _QuasiJacobian:
-    """The inner fits' Jacobian: the surrogate's, corrected by Broyden updates from the true residuals.
+    """The inner fits' Jacobian: the surrogate's, Broyden-corrected along each inner fit.
 
-    The surrogate's curvature is included; the updates along each inner fit make an inner step cost one run.
+    The surrogate's Jacobian includes its curvature; the corrections come from the true residuals
+    along each inner fit, so an inner step costs one run.
     """
 
     def __init__(self, obj: Objective, sur: Any, i: int) -> None:
@@ -802,7 +824,8 @@ when its uncertainty is carried into the fitted ones (:func:`consider`): ln 2/1.
 
 
 def consider(obj: Objective, v_hat: FloatArray, jac: FloatArray, held: Sequence[int],
-             outcome: IntervalOutcome, *, level: float = LEVEL) -> dict[str, dict[str, float]]:
+             outcome: IntervalOutcome, *, level: float = LEVEL,
+             sigmas: Sequence[float] | None = None) -> dict[str, dict[str, float]]:
     """Carry the held parameters' uncertainty into the fitted parameters' intervals.
 
     A held parameter is not known exactly just because the data cannot identify it: if its
@@ -828,6 +851,9 @@ def consider(obj: Objective, v_hat: FloatArray, jac: FloatArray, held: Sequence[
         The intervals to widen.
     level
         Confidence level of the intervals.
+    sigmas
+        Each held parameter's 1σ [fitting units] (default :data:`CONSIDER_SIGMA` each;
+        :attr:`HeldParameter.sigma_consider`).
 
     Returns
     -------
@@ -847,9 +873,10 @@ def consider(obj: Objective, v_hat: FloatArray, jac: FloatArray, held: Sequence[
     jh = np.column_stack([(obj.vector(w) - r0) / (w[k] - u[k]) for k, w in zip(held, steps,
                                                                               strict=True)])
     b, *_ = np.linalg.lstsq(jac, jh, rcond=None)
-    contrib = (b * CONSIDER_SIGMA) ** 2  # n_free × n_held
+    sh = np.full(len(held), CONSIDER_SIGMA) if sigmas is None else np.asarray(sigmas, dtype=float)
+    contrib = (b * sh) ** 2  # n_free × n_held
     sig = np.sqrt(contrib.sum(axis=1))
-    outcome.consider_cov = (b * CONSIDER_SIGMA) @ (b * CONSIDER_SIGMA).T
+    outcome.consider_cov = (b * sh) @ (b * sh).T
     z = float(scipy.stats.norm.ppf(0.5 + level / 2.0))
     names = [obj.params.specs[k].name for k in held]
     out: dict[str, dict[str, float]] = {}
@@ -876,10 +903,10 @@ def consider(obj: Objective, v_hat: FloatArray, jac: FloatArray, held: Sequence[
         outcome.intervals[j] = ProfileInterval(
             iv.name, iv.estimate, lo_e, hi_e, iv.lower_kind, iv.upper_kind, iv.bounds, iv.wald,
             iv.quadratic, iv.extrapolated, iv.nfev, iv.points, iv.lower_point, iv.upper_point)
-        what = (f"×/÷ {math.exp(z * sig[j]):.3g}" if spec.transform != "lin" else
+        what = (f"×/÷ {identify.factor95(z / identify.Z95 * float(sig[j])):.3g}"
+                if spec.transform != "lin" else
                 f"±{z * sig[j] * spec.scale:.3g}")
-        note = (f"widened by {what} (95 %) for the held "
-                f"{', '.join(names)}, each taken as known to ×/÷ 2")
+        note = f"widened by {what} (95 %) for the held {', '.join(names)}"
         outcome.notes[j] = f"{outcome.notes[j]}; {note}" if outcome.notes[j] else note
     return out
 
@@ -1054,7 +1081,7 @@ def fit_segments(
         outcome: IntervalOutcome | None = None
         chi2: Chi2 | None = None
         v = np.zeros(0)
-        for attempt in range(2):
+        for attempt in range(len(params)):
             obj.free = free
             if not free:
                 break
@@ -1077,21 +1104,38 @@ def fit_segments(
             v = outcome.v_hat
             held_idx = [i for i in range(len(params)) if i not in free]
             if held_idx:
-                considered = consider(obj, v, jac, held_idx, outcome, level=level)
+                sig_h = {h.name: h.sigma_consider for h in held}
+                considered = consider(obj, v, jac, held_idx, outcome, level=level,
+                                      sigmas=[sig_h.get(params.specs[i].name, CONSIDER_SIGMA)
+                                              for i in held_idx])
             t_int += time.perf_counter() - t1
             fitted, demote = _fitted(obj, free, v, outcome, jac, set(free_anyway))
-            if not demote or attempt == 1:
+            if not demote:
                 break
             for i in demote:
                 p = next(f for f in fitted if f.name == params.specs[i].name)
                 sugg = [x.to_dict() for x in start.analysis[p.name].suggestions]
-                held.append(HeldParameter(p.name, params.specs[i].start,
-                                          "not identified by the fit",
-                                          f"{p.reason}; held at its configured value and the "
-                                          "others fitted again", sugg))
+                held.append(HeldParameter(
+                    p.name, params.specs[i].start, "not identified by the fit",
+                    f"the fit gave {p.value:.4g}, 95 % {p.interval} ({p.reason}); held at its "
+                    "configured value and the others fitted again", sugg, CONSIDER_SIGMA))
             free = [i for i in free if i not in demote]
             fitted = []
             outcome = None
+        # constrained but not identified: not written as fitted (FITTED.toml keeps the configured
+        # value); the identified ones keep the values and intervals of the fit in which these were
+        # free, so their intervals already count these parameters' uncertainty
+        for p in [f for f in fitted if f.verdict == "constrained"]:
+            sp = params.specs[params.names.index(p.name)]
+            sugg = [x.to_dict() for x in start.analysis[p.name].suggestions]
+            off = sp.to_u(p.value) - sp.to_u(sp.start)
+            sd = abs(sp.to_u(p.ci95[1]) - sp.to_u(p.ci95[0])) / (2 * identify.Z95)
+            held.append(HeldParameter(
+                p.name, sp.start, "constrained by the fit, not identified",
+                f"the fit gave {p.value:.4g}, 95 % {p.interval} ({p.reason}); not written as "
+                "fitted: FITTED.toml keeps its configured value", sugg, math.hypot(off, sd),
+                p.value, p.ci95, p.interval))
+        fitted = [f for f in fitted if f.verdict != "constrained"]
         if not free:
             considered = {}
         u_hat = obj.full(v) if free else u0
@@ -1117,8 +1161,9 @@ def fit_segments(
         for k, seg in enumerate(segments):
             fits.append(misfit_of(seg.label, seg, obj_residuals_every(obj, u0, k),
                                   obj_residuals_every(obj, u_hat, k), obj.weights))
-        values = obj.values(u_hat)
-        values = {n: values[n] for n in (params.names[i] for i in free)}
+        joint = obj.values(u_hat)
+        joint = {n: joint[n] for n in (params.names[i] for i in free)}
+        values = {p.name: joint[p.name] for p in fitted}
         total = time.perf_counter() - t_all
         flat = [{"name": d.name(), "sigma_relative": d.sigma if math.isfinite(d.sigma) else None,
                  "sigma_log": d.sigma if math.isfinite(d.sigma) else None,
@@ -1138,7 +1183,8 @@ def fit_segments(
             identifiability_text=start.analysis.to_text(), chi2=chi2, fits=fits,
             profile=None if pr is None else pr.to_dict(), noise=noise_detail,
             considered=considered, covariance=cov_fit,
-            free_specs=[params.specs[i] for i in free], v_hat=v if free else None)
+            free_specs=[params.specs[i] for i in free], v_hat=v if free else None,
+            joint_values=joint)
     finally:
         if own:
             runner.close()
@@ -1198,15 +1244,19 @@ def _fit(obj: Objective, free: list[int], max_evals: int, scan: int,
     converged = bool(sol.status > 0)
     iterations = int(sol.nfev)
     message = str(sol.message)
-    if converged:
-        # the SEs at the optimum (coherence and simulated − measured series there), one more pass
+    if sol.status >= 0:
+        # the SEs at the optimum (coherence and simulated − measured series there), one more
+        # pass; it also finishes a first pass the budget stopped short
         obj.set_noise(obj.full(v))
         left = max_evals - (obj.runs - runs0)
         sol2 = _least_squares(obj, v, lb, ub, max(2, int(left // per)))
         v2 = np.asarray(sol2.x, dtype=np.float64)
+        moved = float(np.max(np.abs(v2 - v))) if len(v) else 0.0
         if float(np.sum(_plain(obj, v2) ** 2)) <= float(np.sum(_plain(obj, v) ** 2)):
             v = v2
-        converged = bool(sol2.status > 0)
+        # converged: the second pass says so, or it stopped (budget) within 1 % of a converged
+        # first pass (the new SEs moved the optimum by less than that)
+        converged = bool(sol2.status > 0) or (converged and moved < 0.01)
         iterations += int(sol2.nfev)
         message = str(sol2.message)
     obj.speculate = False
@@ -1249,7 +1299,7 @@ def _fitted(obj: Objective, free: list[int], v: FloatArray, outcome: IntervalOut
         out.append(FittedParameter(sp.name, sp.start, val, sig, (min(ci), max(ci)), sp.lo, sp.hi,
                                    verdict == "identified", at_bound, iv.text(),
                                    outcome.methods[k], verdict, why))
-        if verdict == "not identified" and sp.name in anyway:
+        if verdict != "identified" and sp.name in anyway:
             out[-1].reason = why + "; fitted because it was named in `free_anyway`"
         elif verdict == "not identified":
             demote.append(i)

@@ -61,6 +61,18 @@ DEFAULT_STEP = 0.05
 """Central-difference step in fitting coordinates (ln θ: a ±5 % change)."""
 
 
+def factor95(sigma: float) -> float:
+    """The 95 % interval ×/÷ factor exp(1.96·σ) of a log-space 1σ [–]; ``inf`` when it overflows.
+
+    Parameters
+    ----------
+    sigma
+        1σ in log units (``inf`` allowed).
+    """
+    x = Z95 * sigma
+    return math.exp(x) if math.isfinite(x) and x < 700.0 else math.inf
+
+
 # =================================================================================================
 # Finite-difference sensitivities
 # =================================================================================================
@@ -284,7 +296,7 @@ class Direction:
 
     def factor95(self) -> float:
         """The 95 % interval of the combination as a factor ×/÷ [–] (``inf`` when null)."""
-        return math.exp(Z95 * self.sigma) if math.isfinite(self.sigma) else math.inf
+        return factor95(self.sigma)
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON-ready description."""
@@ -359,7 +371,7 @@ class ParameterVerdict:
     @property
     def factor95(self) -> float:
         """The marginal 95 % interval as a factor ×/÷ [–]."""
-        return math.exp(Z95 * self.sigma_marginal) if math.isfinite(self.sigma_marginal) else math.inf
+        return factor95(self.sigma_marginal)
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON-ready description."""
@@ -598,17 +610,17 @@ def identifiability(
             f"{g} {100 * f:.0f} %" for g, f in sorted(info.items(), key=lambda x: -x[1]) if f >= 0.01)
         if sm <= t:
             verdict: Verdict = "identified"
-            reason = f"95 % within ×/÷ {math.exp(Z95 * sm):.3g}{seen}"
+            reason = f"95 % within ×/÷ {factor95(sm):.3g}{seen}"
         elif sc <= t:
             verdict = "only in combination"
             with_ = ", ".join(partners) or "the others"
             pinned_txt = f"; the data pin {' and '.join(combos)}" if combos else ""
-            reason = (f"alone it would be known to ×/÷ {math.exp(Z95 * sc):.3g}, but it trades off "
+            reason = (f"alone it would be known to ×/÷ {factor95(sc):.3g}, but it trades off "
                       f"against {with_}{pinned_txt}{seen}")
         else:
             verdict = "not identified"
             reason = ("no target responds to it" if fdiag[i] == 0 else
-                      f"even with every other parameter known, only to ×/÷ {math.exp(Z95 * sc):.3g}"
+                      f"even with every other parameter known, only to ×/÷ {factor95(sc):.3g}"
                       f"{seen}")
         sugg: list[Suggestion] = []
         if cand is not None and verdict != "identified":
@@ -641,6 +653,7 @@ __all__ = [
     "ParameterVerdict",
     "Suggestion",
     "covariance",
+    "factor95",
     "identifiability",
     "jacobian",
     "jacobian_log",

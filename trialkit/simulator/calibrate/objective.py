@@ -19,7 +19,6 @@ import math
 import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
-from typing import TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
@@ -35,6 +34,7 @@ from .features import (
     simulated_on_grid,
 )
 from .model import Model, Response, run_task
+from .parameters import Parameters
 from .profile import BudgetExhausted
 from .residuals import (
     REDUNDANT_WITH_PITCH_PSD,
@@ -46,9 +46,6 @@ from .residuals import (
     combine,
     effective_weights,
 )
-
-if TYPE_CHECKING:
-    from .fit import Parameters
 
 FloatArray = npt.NDArray[np.float64]
 

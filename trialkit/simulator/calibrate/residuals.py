@@ -361,6 +361,28 @@ def _mean_noise(name: str, meas: FloatArray, sim: FloatArray, fs: float,
                       "from": "depth channel" if name != "tension_mean" else "load cell"}
 
 
+def _slow_noise(meas: Series, sim: Series, fs: float, opts: NoiseOptions,
+                rnd: dict[str, FloatArray], sysd: dict[str, dict[str, FloatArray]],
+                det: dict[str, dict[str, Any]], corr: dict[str, FloatArray]) -> SegmentNoise:
+    """The depths' and the tension's SEs, added to those given; the segment's noise."""
+    for name, attr, pres in (("depth_mean", "depth", meas.pressure),
+                             ("lead_depth_mean", "lead_depth", meas.lead_pressure),
+                             ("tension_mean", "tension", None)):
+        mv, sv = getattr(meas, attr), getattr(sim, attr)
+        if mv is None or sv is None:
+            continue
+        r, sy, d = _mean_noise(name, mv, sv, fs, pres, opts)
+        rnd[name] = np.array([r])
+        sysd[name] = {k: np.array([v]) for k, v in sy.items()}
+        det[name] = d
+    for k in rnd:
+        det.setdefault(k, {})
+        det[k]["random"] = rnd[k].tolist()
+        if k in sysd:
+            det[k]["systematic"] = {s: v.tolist() for s, v in sysd[k].items()}
+    return SegmentNoise(rnd, sysd, det, corr)
+
+
 def segment_noise(
     meas: Series,
     sim: Series,
@@ -418,21 +440,17 @@ def segment_noise(
         corr[name] = group_correlation(gr, pn.corr)
         det[name] = {"nu": pn.nu, "bins": [len(g) for g in gr], "coherence": g_row,
                      "sd_bin_db": pn.sd_db, "bin_correlation": pn.corr.tolist()}
+    if not np.std(meas.pitch) > 0:  # no pitch recorded (a constant): no pitch rows
+        for k in ("pitch_psd", "pitch_mean", "pitch_variance", "dominant_frequency"):
+            rnd.pop(k, None)
+            det.pop(k, None)
+        return _slow_noise(meas, sim, fs, opts, rnd, sysd, det, corr)
     pm = noise.se_mean_pitch(meas.pitch, fs, sigma_alignment=opts.sigma_alignment,
                              simulated_pitch=sim.pitch)
     rnd["pitch_mean"] = np.array([math.degrees(pm.random)])
     sysd["pitch_mean"] = {k: np.array([math.degrees(v)]) for k, v in pm.systematic.items()}
     det["pitch_mean"] = {"tau_s": pm.tau_s, "reliable": pm.reliable}
-    for name, attr, pres in (("depth_mean", "depth", meas.pressure),
-                             ("lead_depth_mean", "lead_depth", meas.lead_pressure),
-                             ("tension_mean", "tension", None)):
-        mv, sv = getattr(meas, attr), getattr(sim, attr)
-        if mv is None or sv is None:
-            continue
-        r, sy, d = _mean_noise(name, mv, sv, fs, pres, opts)
-        rnd[name] = np.array([r])
-        sysd[name] = {k: np.array([v]) for k, v in sy.items()}
-        det[name] = d
+    _slow_noise(meas, sim, fs, opts, rnd, sysd, det, corr)
     rnd["pitch_variance"] = np.array([float(noise.se_log_variance_ratio(sim.pitch, meas.pitch))])
     fb = meas_angle_psd.f
     g_all = float(np.mean(noise.debiased_coherence(
