@@ -46,13 +46,15 @@ class TowMotion:
     heave : numpy.ndarray
         Vertical displacement of the tow point [m], up positive (its first value is the reference).
     speed : numpy.ndarray or None
-        Forward speed through the water [m/s], or ``None`` to hold ``tow.speed``.
+        Velocity along the track through the water [m/s], forward positive, or ``None`` to hold
+        ``tow.speed``. It may go negative: a wave glider's submerged glider surges by more than
+        its mean speed and moves backwards for part of each wave.
 
     Raises
     ------
     ConfigError
         A series of the wrong shape, with NaN/inf values, fewer than 4 samples, times not strictly
-        increasing or a negative speed (one line naming the series, its unit and the sample).
+        increasing (one line naming the series, its unit and the sample).
     """
 
     t: np.ndarray
@@ -90,8 +92,6 @@ class TowMotion:
                 f"tow motion t [s]: expected strictly increasing times "
                 f"(sample {k} at {self.t[k]:g} s)"
             )
-        if self.speed is not None and np.any(self.speed < 0):
-            raise ConfigError("tow motion speed [m/s]: expected values >= 0")
 
 
 # ------------------------------------------------------------------------------------------------

@@ -125,8 +125,10 @@ from .residuals import (
 )
 from .signals import (
     DEFAULT_HIGHPASS_HZ,
+    along_track_acceleration,
     heave_from_acceleration,
     resample,
+    surge_from_acceleration,
     uniform_grid,
     vertical_acceleration,
 )
@@ -727,6 +729,7 @@ __all__ = [
     "Trial",
     "ValidationVerdict",
     "align",
+    "along_track_acceleration",
     "body_record",
     "calibrate",
     "correlation_lag",
@@ -752,6 +755,7 @@ __all__ = [
     "segment_noise",
     "segment_rows",
     "simulated_features",
+    "surge_from_acceleration",
     "uniform_grid",
     "validate_segments",
     "verdict",

@@ -14,6 +14,7 @@ the two target by target (:data:`~trialkit.simulator.calibrate.residuals.TARGETS
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -36,7 +37,13 @@ from .residuals import (
     psd_rows,
 )
 from .residuals import segment_noise as _segment_noise
-from .signals import DEFAULT_HIGHPASS_HZ, heave_from_acceleration, resample, uniform_grid
+from .signals import (
+    DEFAULT_HIGHPASS_HZ,
+    heave_from_acceleration,
+    resample,
+    surge_from_acceleration,
+    uniform_grid,
+)
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.intp]
@@ -68,13 +75,17 @@ def make_drive(
     fs: float = DEFAULT_FS_HZ,
     f_highpass: float = DEFAULT_HIGHPASS_HZ,
 ) -> Drive:
-    """The drive of one segment: tow-point heave and mean speed, and a spin-up before it.
+    """The drive of one segment: tow-point heave, mean speed and surge, and a spin-up before it.
 
     Heave comes from the glider's depth record when it has one, else from its vertical
     acceleration (:func:`~trialkit.simulator.calibrate.signals.heave_from_acceleration`, over a
-    margin beyond the segment so the FFT's ends do not reach it). The spin-up uses the record
-    before ``t0`` where there is one, else the record mirrored in time, and ramps the heave in over
-    its first half.
+    margin beyond the segment so the FFT's ends do not reach it). Surge (the tow point's velocity
+    about the mean speed over ground: a wave glider's submerged glider surges by more than its
+    mean speed, backwards at times) comes from the tow point's own velocity record (a RUN's),
+    else from its along-track acceleration, integrated the same way
+    (:func:`~trialkit.simulator.calibrate.signals.surge_from_acceleration`). The spin-up uses
+    the record before ``t0`` where there is one, else the record mirrored in time, and ramps the heave and
+    surge in over its first half.
 
     Parameters
     ----------
@@ -98,34 +109,70 @@ def make_drive(
     have0 = float(t_src[0])
     before = max(0.0, min(spinup_s, t0 - have0))
     grid = uniform_grid(t0 - before, t1, fs)
+
+    def integrated(a: FloatArray, integrate: Callable[..., FloatArray], f_c: float,
+                   **extra: Callable[[FloatArray], FloatArray]) -> FloatArray:
+        # integrate over a margin beyond the segment so the FFT's ends do not reach it
+        margin = 2.0 / f_c
+        lo = max(float(glider.t_acc[0]), t0 - before - margin)
+        hi = min(float(glider.t_acc[-1]), t1 + margin)
+        big = uniform_grid(lo, hi, fs)
+        more = {k: fn(big) for k, fn in extra.items()}
+        x = integrate(resample(glider.t_acc, a, big), fs, f_highpass=f_c, **more)
+        return np.asarray(np.interp(grid, big, x), dtype=np.float64)
+
+    speed: float | None = None
+    along: Callable[[FloatArray], FloatArray] | None = None
+    if glider.t_gps is not None and glider.gps_north is not None and glider.gps_east is not None:
+        tg, vn, ve = glider.t_gps, glider.gps_north, glider.gps_east
+        m_g = (tg >= t0) & (tg <= t1) & np.isfinite(vn) & np.isfinite(ve)
+        if np.any(m_g):
+            heading = np.array([np.mean(vn[m_g]), np.mean(ve[m_g])])
+            if np.hypot(*heading) > 0:
+                heading /= np.hypot(*heading)
+                v_along = vn * heading[0] + ve * heading[1]
+                speed = float(np.mean(v_along[m_g]))
+
+                def along(times: FloatArray) -> FloatArray:
+                    return resample(tg, v_along, times)
+
     if glider.heave is not None:
         assert glider.t_depth is not None
         hv = resample(glider.t_depth, glider.heave, grid)
         hv = hv - hv.mean()
     else:
-        # integrate over a margin beyond the segment so the FFT's ends do not reach it
-        margin = 2.0 / f_highpass
-        lo = max(float(glider.t_acc[0]), t0 - before - margin)
-        hi = min(float(glider.t_acc[-1]), t1 + margin)
-        big = uniform_grid(lo, hi, fs)
-        z = heave_from_acceleration(resample(glider.t_acc, glider.a_up, big), fs,
-                                    f_highpass=f_highpass)
-        hv = np.interp(grid, big, z)
+        hv = integrated(glider.a_up, heave_from_acceleration, f_highpass)
+    if glider.velocity is not None:
+        assert glider.t_velocity is not None
+        su: FloatArray | None = resample(glider.t_velocity, glider.velocity, grid)
+    elif glider.a_along is not None:
+        f_c = min(f_highpass, DEFAULT_HIGHPASS_HZ)
+        su = (integrated(glider.a_along, surge_from_acceleration, f_c) if along is None
+              else integrated(glider.a_along, surge_from_acceleration, f_c, gps=along))
+    else:
+        su = None
+    if su is not None:
+        su = su - su.mean()
     missing = spinup_s - before
     if missing > 1.0 / fs:
         m = round(missing * fs)
         m = min(m, len(hv) - 1)
         hv = np.concatenate([hv[1 : m + 1][::-1], hv])
+        if su is not None:
+            su = np.concatenate([su[1 : m + 1][::-1], su])
     n = len(hv)
     t = np.arange(n) / fs
     ramp_n = max(1, int(0.5 * spinup_s * fs))
     w = np.ones(n)
     w[:ramp_n] = 0.5 * (1 - np.cos(np.pi * np.arange(ramp_n) / ramp_n))
-    m_sp = (glider.t_speed >= t0) & (glider.t_speed <= t1)
-    if not np.any(m_sp):
-        raise InputError(None, "speed telemetry", f"no speed sample within {t0:.3f}..{t1:.3f} s")
-    speed = float(np.nanmean(glider.speed[m_sp]))
-    return Drive(t, hv * w, speed, t0 - spinup_s, spinup_s, t1 - t0)
+    if speed is None:
+        m_sp = (glider.t_speed >= t0) & (glider.t_speed <= t1)
+        if not np.any(m_sp):
+            raise InputError(None, "speed telemetry",
+                             f"no speed sample within {t0:.3f}..{t1:.3f} s")
+        speed = float(np.nanmean(glider.speed[m_sp]))
+    return Drive(t, hv * w, speed, t0 - spinup_s, spinup_s, t1 - t0,
+                 None if su is None else su * w)
 
 
 # -------------------------------------------------------------------------------------------------

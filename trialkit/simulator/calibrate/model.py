@@ -45,6 +45,9 @@ class Drive:
         Simulated time [s] before the segment starts.
     duration_s
         Segment length [s]; the simulation covers spinup_s + duration_s.
+    surge
+        Tow-point velocity about ``speed`` [m/s, forward] at ``t``, ramped in like the heave
+        (``None``: a steady speed).
     """
 
     t: FloatArray
@@ -53,6 +56,13 @@ class Drive:
     t_start: float
     spinup_s: float
     duration_s: float
+    surge: FloatArray | None = None
+
+    @property
+    def velocity(self) -> FloatArray:
+        """The tow point's along-track velocity [m/s] at :attr:`t`: the mean speed plus the surge."""
+        v = np.full(len(self.t), self.speed)
+        return v if self.surge is None else v + self.surge
 
     @property
     def window(self) -> tuple[float, float]:
@@ -317,7 +327,7 @@ class TowsimModel:
             An IMU without noise or bias.
         """
         cfg = self._cfg(values, drive, quiet=quiet)
-        motion = adapter.tow_motion(drive.t, drive.heave, np.full(len(drive.t), drive.speed))
+        motion = adapter.tow_motion(drive.t, drive.heave, drive.velocity)
         try:
             return adapter.simulate(cfg, motion=motion)
         except ConfigError as e:

@@ -21,7 +21,7 @@ from ...errors import InputError
 from ...spans import parse_span, split_address
 from ...store import Trial
 from ...units import normalise, si_unit, to_si
-from .signals import vertical_acceleration
+from .signals import DEFAULT_HIGHPASS_HZ, along_track_acceleration, vertical_acceleration
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -144,6 +144,16 @@ class GliderRecord:
         Speed over ground [s], [m/s].
     t_depth, heave
         Tow-point heave from a depth record [s], [m, up] (``None`` without one).
+    a_along
+        Horizontal acceleration of the tow point along its heading [m/s², forward], at ``t_acc``
+        (``None`` when the IMU gives no forward axis).
+    t_velocity, velocity
+        The tow point's own along-track velocity record [s], [m/s] (a RUN's; ``None`` for a sea
+        trial, whose speed over ground is the float's GPS, not the submerged glider's).
+    t_gps, gps_north, gps_east
+        The GPS's horizontal velocity [s], [m/s north], [m/s east] (``GLOBAL_POSITION_INT``
+        ``vx``/``vy``; ``None`` without it): signed, so its mean along the track is the mean
+        speed and its slow part the slow part of the surge, which a speed magnitude cannot give.
     streams
         The stream keys used, for the report.
     time_base
@@ -158,6 +168,12 @@ class GliderRecord:
     speed: FloatArray
     t_depth: FloatArray | None = None
     heave: FloatArray | None = None
+    a_along: FloatArray | None = None
+    t_velocity: FloatArray | None = None
+    velocity: FloatArray | None = None
+    t_gps: FloatArray | None = None
+    gps_north: FloatArray | None = None
+    gps_east: FloatArray | None = None
     streams: dict[str, str] = field(default_factory=dict)
     time_base: str = "source"
     clock: str = ""
@@ -285,10 +301,12 @@ def glider_record(
         key = "sim/tow_point"
         t = _t(trial, key)
         z = _si(trial, key, "z")
-        return GliderRecord(t, _si(trial, key, "az"), t, _si(trial, key, "speed"), t,
-                            z - np.mean(z), {"acceleration": f"{key}:az",
-                                             "speed": f"{key}:speed", "heave": f"{key}:z"},
-                            trial.info(key)["time_base"], _clock_of(trial, key))
+        speed = _si(trial, key, "speed")
+        return GliderRecord(t, _si(trial, key, "az"), t, speed, t, z - np.mean(z),
+                            a_along=_si(trial, key, "ax"), t_velocity=t, velocity=speed,
+                            streams={"acceleration": f"{key}:az", "speed": f"{key}:speed",
+                                     "heave": f"{key}:z", "surge": f"{key}:speed"},
+                            time_base=trial.info(key)["time_base"], clock=_clock_of(trial, key))
     if glider is None:
         cands = sorted({k.split("/")[0] for k in streams
                         if k.split("/", 1)[-1] in _GLIDER_IMU and "/" in k
@@ -329,7 +347,9 @@ def glider_record(
     else:
         pitch = roll = np.zeros_like(t_acc)
     a_up = vertical_acceleration(fx, fz, pitch, accel_y=fy, roll=roll)
-    used = {"acceleration": f"{imu_key}:{','.join(trip)}"}
+    a_along = along_track_acceleration(fx, fz, pitch, accel_y=fy, roll=roll)
+    used = {"acceleration": f"{imu_key}:{','.join(trip)}",
+            "surge": f"{imu_key}:{trip[0]} (integrated, about the mean speed over ground)"}
     if f"{src}/VFR_HUD" in streams:
         sk = f"{src}/VFR_HUD"
         t_sp, sp = _t(trial, sk), _si(trial, sk, "groundspeed")
@@ -343,8 +363,15 @@ def glider_record(
         raise InputError(trial.path, f"glider {src!r}",
                          f"no speed telemetry ({src}/VFR_HUD or {src}/GLOBAL_POSITION_INT); "
                          f"{_MAPPING_HELP}")
-    rec = GliderRecord(t_acc, a_up, t_sp, sp, streams=used,
+    rec = GliderRecord(t_acc, a_up, t_sp, sp, a_along=a_along, streams=used,
                        time_base=trial.info(imu_key)["time_base"], clock=_clock_of(trial, imu_key))
+    gpi = f"{src}/GLOBAL_POSITION_INT"
+    if gpi in streams and {"vx", "vy"} <= set(trial.units(gpi)):
+        rec.t_gps = _t(trial, gpi)
+        rec.gps_north, rec.gps_east = _si(trial, gpi, "vx"), _si(trial, gpi, "vy")
+        used["speed"] = f"{gpi}:vx,vy (along the segment's mean track)"
+        used["surge"] = (f"{imu_key}:{trip[0]} integrated above {DEFAULT_HIGHPASS_HZ:g} Hz, "
+                         f"{gpi}:vx,vy along the track below")
     if depth is not None:
         td, _, _ = trial.channel(depth)
         dk, dc = split_address(depth)

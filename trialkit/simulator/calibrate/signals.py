@@ -73,6 +73,44 @@ def uniform_grid(t0: float, t1: float, fs: float) -> FloatArray:
     return t0 + np.arange(n) / fs
 
 
+def _integrate(a_in: npt.ArrayLike, fs: float, order: int, f_highpass: float, what: str,
+               low: FloatArray | None = None) -> FloatArray:
+    """``order``-fold integral of an acceleration in the frequency domain, high-passed (see below).
+
+    With ``low`` (the same quantity measured directly, e.g. a GPS velocity), its complement (the
+    part the high-pass takes away) is added: a complementary filter, crossing over at
+    ``f_highpass``; the result then keeps ``low``'s mean.
+    """
+    a = np.asarray(a_in, dtype=np.float64)
+    n = len(a)
+    if n < 8:
+        raise CalibrationError(f"acceleration record of {n} samples is too short to integrate")
+    if f_highpass <= 0:
+        raise ConfigError(f"{what} high-pass [Hz] = {f_highpass}: expected a number > 0")
+    a = scipy.signal.detrend(a, type="linear")
+    nfft = 1 << math.ceil(math.log2(2 * n))
+    spec = np.fft.rfft(a, nfft)
+    f = np.fft.rfftfreq(nfft, 1.0 / fs)
+    w = np.zeros_like(f)
+    f1 = 0.5 * f_highpass
+    full = f >= f_highpass
+    ramp = (f >= f1) & ~full
+    w[full] = 1.0
+    w[ramp] = 0.5 * (1.0 - np.cos(np.pi * (f[ramp] - f1) / (f_highpass - f1)))
+    out = np.zeros_like(spec)
+    pos = f > 0
+    out[pos] = spec[pos] * w[pos] / (2j * np.pi * f[pos]) ** order
+    x = np.fft.irfft(out, nfft)[:n]
+    x = x - x.mean()
+    if low is not None:
+        lo = np.asarray(low, dtype=np.float64)
+        trend = scipy.signal.detrend(lo, type="linear")
+        ls = np.fft.rfft(trend, nfft) * (1.0 - w)
+        x = x + np.fft.irfft(ls, nfft)[:n] + (lo - trend)
+        x = x - x.mean() + lo.mean()
+    return np.asarray(x, dtype=np.float64)
+
+
 def heave_from_acceleration(
     a_up: npt.ArrayLike, fs: float, *, f_highpass: float = DEFAULT_HIGHPASS_HZ
 ) -> FloatArray:
@@ -101,27 +139,72 @@ def heave_from_acceleration(
     The record is linearly detrended and padded to twice its length with zeros before the FFT, so
     the circular wrap-around of the integral does not reach into the record.
     """
-    a = np.asarray(a_up, dtype=np.float64)
-    n = len(a)
-    if n < 8:
-        raise CalibrationError(f"acceleration record of {n} samples is too short to integrate")
-    if f_highpass <= 0:
-        raise ConfigError(f"heave high-pass [Hz] = {f_highpass}: expected a number > 0")
-    a = scipy.signal.detrend(a, type="linear")
-    nfft = 1 << math.ceil(math.log2(2 * n))
-    spec = np.fft.rfft(a, nfft)
-    f = np.fft.rfftfreq(nfft, 1.0 / fs)
-    w = np.zeros_like(f)
-    f1 = 0.5 * f_highpass
-    full = f >= f_highpass
-    ramp = (f >= f1) & ~full
-    w[full] = 1.0
-    w[ramp] = 0.5 * (1.0 - np.cos(np.pi * (f[ramp] - f1) / (f_highpass - f1)))
-    h = np.zeros_like(spec)
-    pos = f > 0
-    h[pos] = -spec[pos] * w[pos] / (2.0 * np.pi * f[pos]) ** 2
-    z = np.fft.irfft(h, nfft)[:n]
-    return np.asarray(z - z.mean(), dtype=np.float64)
+    return _integrate(a_up, fs, 2, f_highpass, "heave")
+
+
+def surge_from_acceleration(
+    a_along: npt.ArrayLike, fs: float, *, f_highpass: float = DEFAULT_HIGHPASS_HZ,
+    gps: npt.ArrayLike | None = None,
+) -> FloatArray:
+    """Along-track velocity [m/s] from along-track acceleration [m/s²], and a GPS velocity.
+
+    The same frequency-domain integrator and high-pass as :func:`heave_from_acceleration`
+    (1/(i·2πf) instead of −1/(2πf)²) gives the wave-band part of the tow point's velocity. With
+    ``gps``, the part below the high-pass comes from it (a complementary filter crossing over at
+    ``f_highpass``): a wave glider's speed swings with the wave groups over tens of seconds, which
+    its float's GPS sees and an integrated accelerometer cannot.
+
+    Parameters
+    ----------
+    a_along
+        Evenly sampled horizontal acceleration along the track [m/s²], forward positive.
+    fs
+        Sample rate [Hz].
+    f_highpass
+        High-pass (crossover) corner [Hz] (as :func:`heave_from_acceleration`).
+    gps
+        Along-track velocity over ground [m/s] on the same samples (signed), or ``None``.
+
+    Returns
+    -------
+    numpy.ndarray
+        Velocity [m/s], same length as ``a_along``: zero mean without ``gps``, ``gps``'s mean with.
+    """
+    low = None if gps is None else np.asarray(gps, dtype=np.float64)
+    return _integrate(a_along, fs, 1, f_highpass, "surge", low)
+
+
+def along_track_acceleration(
+    accel_x: npt.ArrayLike,
+    accel_z: npt.ArrayLike,
+    pitch: npt.ArrayLike | float = 0.0,
+    *,
+    accel_y: npt.ArrayLike | float = 0.0,
+    roll: npt.ArrayLike | float = 0.0,
+) -> FloatArray:
+    """Horizontal acceleration along the heading [m/s²] from a body-frame (FRD) specific force.
+
+    a_fwd = cosθ·f_x + sinθ·sinφ·f_y + sinθ·cosφ·f_z (the first row of the body-to-level
+    rotation; gravity has no horizontal part), with pitch θ and roll φ; a level IMU at rest gives 0.
+
+    Parameters
+    ----------
+    accel_x, accel_z
+        Specific force along the body's forward and down axes [m/s²].
+    pitch
+        Pitch θ [rad], nose up positive.
+    accel_y
+        Specific force along the body's right axis [m/s²].
+    roll
+        Roll φ [rad], starboard down positive.
+    """
+    th = np.asarray(pitch, dtype=np.float64)
+    ph = np.asarray(roll, dtype=np.float64)
+    fx = np.asarray(accel_x, dtype=np.float64)
+    fy = np.asarray(accel_y, dtype=np.float64)
+    fz = np.asarray(accel_z, dtype=np.float64)
+    return np.asarray(np.cos(th) * fx + np.sin(th) * np.sin(ph) * fy
+                      + np.sin(th) * np.cos(ph) * fz, dtype=np.float64)
 
 
 def vertical_acceleration(
@@ -180,9 +263,11 @@ def bandpass(x: FloatArray, fs: float, band: tuple[float, float]) -> FloatArray:
 
 __all__ = [
     "DEFAULT_HIGHPASS_HZ",
+    "along_track_acceleration",
     "bandpass",
     "heave_from_acceleration",
     "resample",
+    "surge_from_acceleration",
     "uniform_grid",
     "vertical_acceleration",
 ]
