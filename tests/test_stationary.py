@@ -248,8 +248,12 @@ def sample_trial(tmp_path_factory):
 
 
 @pytest.mark.xfail(strict=True, reason="the sample regenerated from the whole system (issue 16: glider mode, "
-                   "JONSWAP seas) hides its first change (Hs 0.7 -> 1.3 m at 600 s) from the rule: 2 of 3 "
-                   "stretches come back (60-1260 s, 1260-1800 s); issue 13 item 7 stays open")
+                   "JONSWAP seas) hides its first change (Hs 0.7 -> 1.3 m, Tp 6 -> 7.5 s at 600 s) from the "
+                   "rule: 2 of 3 stretches come back (60-1260 s, 1260-1800 s). Pitch variance, dominated by "
+                   "the body's ~0.02 Hz mode (nu ~ 3 per 60 s block), moves only x1.14 across 600 s; the "
+                   "change is in the 0.067-0.133 Hz octave (x4.5, about 11 in likelihood ratio against "
+                   "a threshold of 17-21) and in a depth mean step of -1.75 kPa; benchmarks/RESULTS.md "
+                   "'Stretches found on the sample (issue 13 item 7)'; issue 13 item 7 stays open")
 def test_bundled_sample_stretches_come_back(sample_trial):
     """The sample's three designed stretches (sea state and tow speed change every 600 s) come
     back within one block (60 s) of their edges when the towed body's depth is among the channels
