@@ -57,7 +57,7 @@ SUMMARIES: dict[str, str] = {
     "segments": "Per-segment statistics: mean, variance, ATR, dominant frequency, harmonics, transfer.",
     "stability": "Towed-body static and dynamic stability margins (paper Eq. 1 and Eq. 2).",
     "report": "Write one self-contained HTML report: tables, time histories, PSDs, ledger, provenance.",
-    "calibrate": "Fit simulator parameters so the simulated towed body matches a trial segment.",
+    "calibrate": "Fit simulator parameters so the simulated towed body matches trial segments.",
     "compare": "Plot a simulator RUN against a trial and tabulate both side by side.",
     "sweep": "Run a design sweep and mark the Pareto-optimal layouts per speed.",
     "waves": "Sea state per record: Hm0 [m], Tp [s] with its 90 % range, Tm01 [s], Tz [s].",

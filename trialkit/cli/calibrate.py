@@ -221,7 +221,7 @@ def calibrate_cmd(trial: str, segments: tuple[str, ...], config: str, sets: tupl
     Example:
       trialkit calibrate trial --segment 600:660 --config baseline --out fitted.toml \\
           --params vertical_cable.normal_drag,towed_body.moment_rate --validate 1200:1260
-      trialkit calibrate run --segment 60:200 --identify-only
+      trialkit calibrate run --segment 40:140 --identify-only
     """
     from ..simulator.adapter import load_config
     from ..simulator.calibrate import NoiseOptions, calibrate, output_paths

@@ -130,9 +130,11 @@ def run_demo(out: str | Path = "demo-out", *, log: Callable[[str], None] | None 
     say("[4/8] simulator: steady state of the baseline tow at the trial's speed")
     st = _run(["sim", "baseline", "--steady", "--set", "tow.speed=0.25", "--json"],
               capture_json=True, log=say)
-    head["steady"] = {k: st.get(k) for k in ("terminal_depth_m", "layback_m", "tow_tension_n")}
+    head["steady"] = {k: st.get(k) for k in ("terminal_depth_m", "layback_m", "tow_drag_n",
+                                              "tow_tension_n")}
     say(f"  terminal depth {st['terminal_depth_m']:.2f} m, layback {st['layback_m']:.2f} m, "
-        f"tow tension {st['tow_tension_n']:.1f} N")
+        f"tow drag {st['tow_drag_n']:.1f} N (the horizontal pull the glider must deliver; "
+        f"tension {st['tow_tension_n']:.1f} N, mostly the hanging weight)")
 
     say("[5/8] simulator: dynamic run, 1 m / 4 s heave at the tow point")
     dyn = _run(["sim", "baseline", "--out", run, "--overwrite", "--set", "tow.speed=0.25",
@@ -149,15 +151,15 @@ def run_demo(out: str | Path = "demo-out", *, log: Callable[[str], None] | None 
     for v in VALIDATION_SEGMENTS:
         cal_args += ["--validate", v]
     cal = _run(cal_args, capture_json=True, log=say)
-    head["calibration"] = {k: cal.get(k) for k in ("parameters", "clock_offset", "fit", "validation",
+    head["calibration"] = {k: cal.get(k) for k in ("parameters", "held", "clock_offset", "chi2",
+                                                    "fit", "validation", "validation_verdict",
                                                     "converged") if k in cal}
     off = cal.get("clock_offset") or {}
     if off.get("offset_s") is not None:
         say(f"  clock offset glider - towed body: {off['offset_s']:+.3f} s "
             f"± {off.get('uncertainty_s') or float('nan'):.3f} s ({off.get('method')})")
-    for p in cal.get("parameters", []):
-        say(f"  {p['name']}: {p['start']:.4g} -> {p['value']:.4g} ± {p.get('sigma') or float('nan'):.2g}"
-            + ("" if p.get("identifiable", True) else " (not identifiable from this segment)"))
+    for line in calibration_lines(head["calibration"]):
+        say(line)
     cal_run = cal.get("run") or str(Path(fitted).with_name(Path(fitted).stem + "-run"))
 
     say("[7/8] compare the calibrated run with the trial")
@@ -175,6 +177,36 @@ def run_demo(out: str | Path = "demo-out", *, log: Callable[[str], None] | None 
     head["report"] = report
     head["wall_time_s"] = time.perf_counter() - t_start
     return head
+
+
+def calibration_lines(cal: dict[str, Any]) -> list[str]:
+    """What the calibration fitted, what it held and why, its χ² and the validation verdict.
+
+    Parameters
+    ----------
+    cal
+        The calibration's JSON document (``trialkit calibrate --json``), or the part of it the
+        demo keeps.
+
+    Returns
+    -------
+    list of str
+        Indented lines in the parameters' own units.
+    """
+    out = []
+    for p in cal.get("parameters") or []:
+        out.append(f"  calibrated {p['name']} = {p['value']:.4g}, 95 % {p.get('interval') or '–'} "
+                   f"({p.get('verdict') or p.get('method')})")
+    for h in cal.get("held") or []:
+        out.append(f"  held {h['name']} = {h['value']:.4g} (not written as fitted): {h['verdict']}")
+    chi2 = cal.get("chi2") or {}
+    if chi2.get("total") is not None:
+        out.append(f"  fit: χ² = {chi2['total']:.4g} for ν = {chi2.get('dof')} "
+                   f"(p = {chi2.get('p_value', float('nan')):.2g})")
+    verdict = cal.get("validation_verdict") or {}
+    if verdict.get("text"):
+        out.append(f"  validation: {verdict['text']}")
+    return out
 
 
 def demo_text(head: dict[str, Any]) -> str:
@@ -208,12 +240,11 @@ def demo_text(head: dict[str, Any]) -> str:
     st = head.get("steady", {})
     if st:
         lines.append(f"  steady tow at 0.25 m/s: terminal depth {st['terminal_depth_m']:.2f} m, "
-                     f"tow tension {st['tow_tension_n']:.1f} N")
+                     f"tow drag {st['tow_drag_n']:.1f} N (the glider's pull)")
     sim = head.get("sim", {})
     if sim.get("attenuation_db") is not None:
         lines.append(f"  simulated attenuation tow point -> towed body: {sim['attenuation_db']:.1f} dB")
-    for p in head.get("calibration", {}).get("parameters", []):
-        lines.append(f"  calibrated {p['name']} = {p['value']:.4g} ± {p.get('sigma') or float('nan'):.2g}")
+    lines += calibration_lines(head.get("calibration", {}))
     lines.append(f"  report: {head['report']}")
     return "\n".join(lines)
 
