@@ -88,6 +88,8 @@ class Objective:
         self._res: dict[tuple[tuple[float, ...], bool], Residuals] = {}
         self.runs = 0
         self.sim_wall = 0.0
+        self._active = 0
+        self._busy_since = 0.0
         self.sim_compute = 0.0
         self.speculate = False
         self.failures: list[str] = []
@@ -145,11 +147,19 @@ class Objective:
             if self.limit is not None and self.runs + n_runs > self.limit:
                 raise BudgetExhausted
             self.runs += n_runs
+            # wall time with at least one batch running (batches of concurrent profiles overlap)
+            if self._active == 0:
+                self._busy_since = time.perf_counter()
+            self._active += 1
         tasks = [(self.model, self.values(u), seg.drive) for u in todo for seg in self.segments]
-        t0 = time.perf_counter()
-        resps = self.runner.map(run_task, tasks)
+        try:
+            resps = self.runner.map(run_task, tasks)
+        finally:
+            with self._lock:
+                self._active -= 1
+                if self._active == 0:
+                    self.sim_wall += time.perf_counter() - self._busy_since
         with self._lock:
-            self.sim_wall += time.perf_counter() - t0
             ns = len(self.segments)
             for i, u in enumerate(todo):
                 got = resps[i * ns:(i + 1) * ns]
