@@ -359,7 +359,7 @@ def test_random_damage_never_crashes(tmp_path, which, cut, junk, at):
     led = trial.manifest["ledger"]["fz"]
     for key, e in led["messages"].items():
         assert e["kept"] <= e["seen"]
-        if key in ("towed/imu", "imu"):
+        if key in ("towed/imu", "imu") and e["kept"] > 0:  # nothing kept: no stream to read
             df = trial[f"fz/{key}"]
             # rows kept are true messages: sequence numbers are distinct and increasing
             s = df["sequence"].to_numpy()
