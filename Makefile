@@ -37,9 +37,9 @@ test: $(FULL) lint
 	$(VENV)/bin/mypy
 	$(PY) -m pytest -q
 
-# the command-line fuzz harness with many more generated inputs than `make test` runs
+# the command-line fuzz harness and the readers' property tests, with new random inputs (make test's are fixed)
 fuzz: $(FULL)
-	TRIALKIT_FUZZ_EXAMPLES=500 $(PY) -m pytest -q tests/test_cli_fuzz.py
+	HYPOTHESIS_PROFILE=explore TRIALKIT_FUZZ_EXAMPLES=500 $(PY) -m pytest -q tests/test_cli_fuzz.py tests/test_io_*.py
 
 bench: $(FULL)
 	$(PY) benchmarks/run_all.py

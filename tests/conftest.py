@@ -6,6 +6,13 @@ import os
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
+
+# `make test` (and CI) runs the property tests on a fixed, reproducible set of examples, so a run's
+# verdict does not depend on the draw; `make fuzz` (HYPOTHESIS_PROFILE=explore) draws new ones.
+settings.register_profile("ci", derandomize=True, print_blob=True)
+settings.register_profile("explore", derandomize=False, print_blob=True)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
 ROOT = Path(__file__).resolve().parents[1]
 SHARED_DATA = Path(os.environ.get("TRIALKIT_SHARED_DATA", ROOT.parent / "shared" / "data"))
