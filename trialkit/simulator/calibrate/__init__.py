@@ -13,10 +13,12 @@ What :func:`calibrate` does, in order:
    (2π·f_rms) (Carter 1987). After the fit it is measured again against the fitted model (the
    rows compared are spectra and means, which a fraction of a second does not change, so the fit
    is not repeated). ``offset=`` overrides it (``method="given"``).
-2. **Drive.** The tow point's motion over each segment, from the glider's own record: mean speed
-   over ground and heave (a depth record when there is one, else the glider's vertical
-   acceleration integrated twice in the frequency domain above a high-pass corner, as wave buoys
-   do). The simulator starts ``spinup_s`` before the segment.
+2. **Drive.** The tow point's motion over each segment, from the glider's own record: heave (a
+   depth record when there is one, else the glider's vertical acceleration integrated twice in
+   the frequency domain above a high-pass corner, as wave buoys do) and the along-track velocity
+   (its acceleration integrated once above 0.04 Hz, the GPS velocity below; the mean speed the
+   GPS's mean along the track). The simulator starts up to ``spinup_s`` (120 s) before the
+   segment, from the record itself (:func:`~trialkit.simulator.calibrate.features.make_drive`).
 3. **Rows and their standard errors** (:mod:`.residuals`): the towed body's pitch and
    vertical-acceleration log-PSDs as band means of 4 bins over the excited band, mean pitch, mean
    depth from pressure (density and atmospheric reference stated), lead-fish depth and tow
@@ -530,7 +532,8 @@ def calibrate(
         Points of the start scan (default 2 per parameter; 0: none): a scrambled-Sobol design of
         ×/÷ 1.4 around the start, run in parallel, whose best point starts the optimiser.
     spinup_s
-        Simulated time [s] before each segment.
+        Longest simulated time [s] before each segment (the record before it, as far as it goes;
+        a segment with less than 20 s before it gets the record mirrored in time).
     f_highpass
         Heave high-pass corner [Hz] (default: the lower edge of the excited band, at least
         :data:`DEFAULT_HIGHPASS_HZ`).

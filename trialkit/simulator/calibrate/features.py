@@ -48,8 +48,18 @@ from .signals import (
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.intp]
 
-DEFAULT_SPINUP_S = 20.0
-"""Simulated time [s] before the segment, so the comparison sees no start-up transient."""
+DEFAULT_SPINUP_S = 120.0
+"""Simulated time [s] before the segment, so the comparison sees no start-up transient.
+
+The towed system's slowest motions (the body's slow pitch and the cable's pendulum, periods of
+30–60 s, most of the body's pitch variance) take about two minutes to forget the steady start, and
+through the drag they set the wave-band response: on the bundled sample, driven by the
+reconstructed tow-point motion, 20 s of spin-up left the compared pitch-spectrum bins 0.6–3 dB low,
+120 s within 0.4 dB (benchmarks/RESULTS.md, "The tow point's surge in the drive")."""
+MIN_SPINUP_S = 20.0
+"""The shortest spin-up [s]: a segment with less record before it gets the record mirrored in time
+to reach this (a simulator RUN that starts from its steady state is then simulated from the same
+start, as it was made); with more, up to :data:`DEFAULT_SPINUP_S` of the record itself."""
 DEFAULT_FS_HZ = 10.0
 """Rate [Hz] onto which measured and simulated responses are resampled for comparison."""
 DEFAULT_BAND_DB = 20.0
@@ -83,9 +93,10 @@ def make_drive(
     about the mean speed over ground: a wave glider's submerged glider surges by more than its
     mean speed, backwards at times) comes from the tow point's own velocity record (a RUN's),
     else from its along-track acceleration, integrated the same way
-    (:func:`~trialkit.simulator.calibrate.signals.surge_from_acceleration`). The spin-up uses
-    the record before ``t0`` where there is one, else the record mirrored in time, and ramps the heave and
-    surge in over its first half.
+    (:func:`~trialkit.simulator.calibrate.signals.surge_from_acceleration`). The spin-up is the
+    record before ``t0``, up to ``spinup_s``; with less than :data:`MIN_SPINUP_S` before it, the
+    record mirrored in time makes it up to that. The heave and surge are ramped in over its first
+    half.
 
     Parameters
     ----------
@@ -94,7 +105,7 @@ def make_drive(
     t0, t1
         The segment [s] on the glider's clock.
     spinup_s
-        Simulated time [s] before the segment.
+        Longest simulated time [s] before the segment (see above).
     fs
         Rate [Hz] of the drive.
     f_highpass
@@ -109,6 +120,10 @@ def make_drive(
     have0 = float(t_src[0])
     before = max(0.0, min(spinup_s, t0 - have0))
     grid = uniform_grid(t0 - before, t1, fs)
+    # the record before t0 as far as it goes (up to spinup_s); only a record with less than
+    # MIN_SPINUP_S before t0 is mirrored in time to reach that, at most once its own length
+    spinup_s = max(before, min(spinup_s, MIN_SPINUP_S))
+    spinup_s = before + min(spinup_s - before, float(grid[-1] - grid[0]))
 
     def integrated(a: FloatArray, integrate: Callable[..., FloatArray], f_c: float,
                    **extra: Callable[[FloatArray], FloatArray]) -> FloatArray:
@@ -151,8 +166,6 @@ def make_drive(
               else integrated(glider.a_along, surge_from_acceleration, f_c, gps=along))
     else:
         su = None
-    if su is not None:
-        su = su - su.mean()
     missing = spinup_s - before
     if missing > 1.0 / fs:
         m = round(missing * fs)
@@ -171,6 +184,10 @@ def make_drive(
             raise InputError(None, "speed telemetry",
                              f"no speed sample within {t0:.3f}..{t1:.3f} s")
         speed = float(np.nanmean(glider.speed[m_sp]))
+    if su is not None:
+        # a velocity record (a RUN's, or the GPS joined to the accelerometer) keeps its own slow
+        # part over the spin-up: the surge is its departure from the segment's mean speed
+        su = su - (speed if (glider.velocity is not None or along is not None) else su.mean())
     return Drive(t, hv * w, speed, t0 - spinup_s, spinup_s, t1 - t0,
                  None if su is None else su * w)
 
