@@ -247,13 +247,72 @@ def sample_trial(tmp_path_factory):
     return tr.path
 
 
+def test_highpass_sees_a_wave_band_change_under_a_slow_mode():
+    """A towed body's pitch: a slow mode (0.01–0.03 Hz, std 3) that the sea hardly sets, and a
+    wave-band response (0.1–0.25 Hz) whose variance doubles at 600 s. The whole record's variance
+    changes by ×1.05 and ends nothing; judged above 0.05 Hz, the change ends a stretch at 600 s."""
+    t = np.arange(0, 1200, 1 / FS)
+    band = scipy.signal.butter(4, [0.1, 0.25], btype="bandpass", fs=FS, output="sos")
+    slow = scipy.signal.butter(2, [0.01, 0.03], btype="bandpass", fs=FS, output="sos")
+    raw_found = hp_found = 0
+    for seed in range(6):
+        rng = np.random.default_rng(seed)
+        wave = scipy.signal.sosfilt(band, rng.standard_normal(len(t)))
+        wave *= math.sqrt(0.5) / wave.std()
+        wave[t >= 600] *= math.sqrt(2.0)
+        mode = scipy.signal.sosfilt(slow, rng.standard_normal(len(t)))
+        x = 3.0 * mode / mode.std() + wave
+        for opts, count in (({}, "raw"), ({"highpass_hz": 0.05}, "hp")):
+            _, info = find_stationary(t, x, None, **opts)
+            ends = [c for c in info["candidates"] if c["change"]]
+            hit = len(ends) == 1 and abs(ends[0]["t1"] - 600) <= 60
+            if count == "raw":
+                raw_found += hit
+            else:
+                hp_found += hit
+                assert info["rule"]["highpass_hz"] == 0.05
+    assert raw_found == 0 and hp_found >= 5
+
+
+def test_highpass_above_nyquist_is_one_clear_line(tmp_path):
+    t = np.arange(0, 700, 1 / FS)
+    with pytest.raises(InputError, match=r"highpass_hz 15\.0.*Nyquist"):
+        find_stationary(t, np.sin(t), None, highpass_hz=15.0)
+
+
+def test_bundled_sample_wave_band_stretches(sample_trial):
+    """Judged above 0.05 Hz (the sea's wave band), the sample's pitch and roll give three
+    stretches; the second and third designed edges come back within one block. The first comes
+    back two blocks late, at 720 s: the sea of stretch II starts with a lull (the glider's own
+    wave-band heave-acceleration variance 0.075 (m/s²)² in 600–660 s, against 0.08–0.12 in
+    stretch I and 0.12–0.21 in the rest of stretch II), so the towed body's wave-band pitch in
+    600–720 s is stretch I's (0.48 and 0.60 °² per minute, against 0.26–0.62 °² in stretch I and a
+    mean of 1.08 °² in the rest of stretch II)."""
+    edges = _designed_edges()
+    r = CliRunner().invoke(main, ["segments", str(sample_trial), "--auto", "3", "--auto-set",
+                                  "highpass_hz=0.05", "--json"])
+    assert r.exit_code == 0, r.output
+    d = json.loads(r.stdout)
+    auto = [s for s in d["segments"] if s["source"] == "auto"]
+    assert len(auto) == 3, d["auto"]["candidates"]
+    assert abs(auto[0]["t0"] - edges[0]) <= 60 and abs(auto[0]["t1"] - edges[1]) <= 180
+    assert abs(auto[1]["t1"] - edges[2]) <= 60 and abs(auto[2]["t0"] - edges[2]) <= 60
+    assert abs(auto[2]["t1"] - edges[3]) <= 60
+    r = CliRunner().invoke(main, ["segments", str(sample_trial), "--auto", "3", "--auto-set",
+                                  "highpass_hz=0.05"])
+    assert r.exit_code == 0 and "above 0.05 Hz" in r.output
+
+
 @pytest.mark.xfail(strict=True, reason="the sample regenerated from the whole system (issue 16: glider mode, "
                    "JONSWAP seas) hides its first change (Hs 0.7 -> 1.3 m, Tp 6 -> 7.5 s at 600 s) from the "
                    "rule: 2 of 3 stretches come back (60-1260 s, 1260-1800 s). Pitch variance, dominated by "
                    "the body's ~0.02 Hz mode (nu ~ 3 per 60 s block), moves only x1.14 across 600 s; the "
                    "change is in the 0.067-0.133 Hz octave (x4.5, about 11 in likelihood ratio against "
                    "a threshold of 17-21) and in a depth mean step of -1.75 kPa; benchmarks/RESULTS.md "
-                   "'Stretches found on the sample (issue 13 item 7)'; issue 13 item 7 stays open")
+                   "'Stretches found on the sample (issue 13 item 7)'. Judged above 0.05 Hz (the wave "
+                   "band) the change is found, but at 720 s: stretch II's sea starts with a lull "
+                   "(the glider's own heave-acceleration variance in 600-660 s is below stretch I's); "
+                   "test_bundled_sample_wave_band_stretches; issue 13 item 7 stays open")
 def test_bundled_sample_stretches_come_back(sample_trial):
     """The sample's three designed stretches (sea state and tow speed change every 600 s) come
     back within one block (60 s) of their edges when the towed body's depth is among the channels

@@ -115,6 +115,7 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
+import scipy.signal
 import scipy.special
 import scipy.stats
 
@@ -133,8 +134,10 @@ DEFAULTS: dict[str, float | None] = {
     "trend_tol": 1.0,
     "false_alarm": 0.01,
     "max_gap_s": None,
+    "highpass_hz": None,
 }
-"""The rule's settings and their defaults (``None``: derived from the record, see the module notes)."""
+"""The rule's settings and their defaults (``None``: derived from the record, see the module notes;
+``highpass_hz`` ``None`` or 0 in ``info["rule"]``: the channels as recorded)."""
 
 DEFAULT_BLOCK_S = 60.0
 """Block length [s] unless half of ``min_duration_s`` is shorter."""
@@ -212,6 +215,29 @@ def _channel(address: str, t: npt.ArrayLike, x: npt.ArrayLike, unit: str) -> _Ch
     return _Channel(address, unit, tt, xx, dt, wrapped)
 
 
+def _highpassed(c: _Channel, f_c: float, max_gap_s: float) -> _Channel:
+    """The channel above ``f_c`` [Hz]: a zero-phase 4th-order Butterworth high-pass.
+
+    It runs over each gap-free piece (a step longer than ``max_gap_s``, or 2 samples, ends one); a
+    piece too short for the filter's padding is left out (its samples dropped).
+    """
+    if not math.isfinite(c.dt) or c.dt <= 0 or f_c >= 0.5 / c.dt:
+        raise InputError(None, f"highpass_hz {f_c!r}", f"expected a frequency below the Nyquist "
+                         f"frequency of {c.address!r} ({0.5 / c.dt:g} Hz)", parameter="highpass_hz")
+    sos = scipy.signal.butter(4, f_c, btype="highpass", fs=1.0 / c.dt, output="sos")
+    gap = max(2.0 * c.dt, max_gap_s)
+    cuts = np.flatnonzero(np.diff(c.t) > gap) + 1
+    keep_t, keep_x = [], []
+    for a, b in zip(np.r_[0, cuts], np.r_[cuts, len(c.t)], strict=True):
+        if b - a <= 3 * (2 * len(sos) + 1):  # sosfiltfilt's default padding
+            continue
+        keep_t.append(c.t[a:b])
+        keep_x.append(scipy.signal.sosfiltfilt(sos, c.x[a:b]))
+    t = np.concatenate(keep_t) if keep_t else c.t[:0]
+    x = np.concatenate(keep_x) if keep_x else c.x[:0]
+    return _Channel(c.address, c.unit, t, x, c.dt, c.unwrapped)
+
+
 # -- settings
 # ----------------------------------------------------------------------------------------
 def _settings(opts: Mapping[str, Any], span: float) -> dict[str, float]:
@@ -236,6 +262,8 @@ def _settings(opts: Mapping[str, Any], span: float) -> dict[str, float]:
             else DEFAULT_BLOCK_S
     if s["max_gap_s"] is None:
         s["max_gap_s"] = s["block_s"] / 4.0
+    if s["highpass_hz"] is None:
+        s["highpass_hz"] = 0.0  # off: the record as it is
     return {k: float(v) for k, v in s.items()}
 
 
@@ -573,6 +601,7 @@ def find_stationary(
     trend_tol: float | None = None,
     false_alarm: float | None = None,
     max_gap_s: float | None = None,
+    highpass_hz: float | None = None,
 ) -> tuple[list[Segment], dict[str, Any]]:
     """The ``n`` longest stationary stretches of one record ``x(t)`` (rule in the module notes).
 
@@ -603,6 +632,11 @@ def find_stationary(
         Probability bound α of a false change in a stationary record (0.01).
     max_gap_s : float, optional
         Longest dropout bridged [s]; a longer one ends a stretch (default a quarter block).
+    highpass_hz : float, optional
+        Judge only the record above this frequency [Hz] (zero-phase 4th-order Butterworth):
+        the sea's wave band, without the slow motions (a towed body's slow pitch, periods of
+        minutes) whose variance a few minutes cannot measure and whose level the sea state hardly
+        sets. Default: the record as it is.
 
     Returns
     -------
@@ -614,7 +648,7 @@ def find_stationary(
     """
     opts = {"block_s": block_s, "min_duration_s": min_duration_s, "mean_tol": mean_tol,
             "var_tol": var_tol, "trend_tol": trend_tol, "false_alarm": false_alarm,
-            "max_gap_s": max_gap_s}
+            "max_gap_s": max_gap_s, "highpass_hz": highpass_hz}
     return _find([("x", t, x)], n, opts, {"x": unit}, single=True)
 
 
@@ -633,7 +667,7 @@ def find_common_stationary(channels: Sequence[tuple[str, npt.ArrayLike, npt.Arra
     opts : mapping, optional
         Settings of the rule (keywords of :func:`find_stationary`: ``block_s`` [s],
         ``min_duration_s`` [s], ``mean_tol`` [σ], ``var_tol``, ``trend_tol`` [σ], ``false_alarm``,
-        ``max_gap_s`` [s]); an unknown or non-positive one is an
+        ``max_gap_s`` [s], ``highpass_hz`` [Hz]); an unknown or non-positive one is an
         :class:`~trialkit.errors.InputError` naming it as its parameter.
     units : mapping of str to str, optional
         SI unit per address (``rad`` channels are shown in degrees in the reasons, and unwrapped
@@ -667,6 +701,8 @@ def _find(channels: list[tuple[str, npt.ArrayLike, npt.ArrayLike]], n: int | Non
     span = (min(b for _, b in spans) - max(a for a, _ in spans)) if spans and not few else 0.0
     rule = _settings(opts, max(span, 0.0))
     info["rule"] = {"text": RULE_TEXT, **rule}
+    if rule["highpass_hz"] > 0 and not few:
+        chans = [_highpassed(c, rule["highpass_hz"], rule["max_gap_s"]) for c in chans]
     if few:
         info["note"] = ("no candidates: " + ", ".join(few)
                         + " has fewer than two finite samples" if not single

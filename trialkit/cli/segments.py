@@ -9,7 +9,7 @@ from . import comma_list, emit_json, friendly, json_option
 from .progress import progress
 
 AUTO_KEYS = ("block_s", "min_duration_s", "mean_tol", "var_tol", "trend_tol", "false_alarm",
-             "max_gap_s")
+             "max_gap_s", "highpass_hz")
 """The settings of :func:`trialkit.segments.find_stationary` that ``--auto-set`` may change."""
 
 FLAGS: dict[str, str] = {
@@ -71,7 +71,8 @@ def auto_options(sets: tuple[str, ...]) -> dict[str, float]:
 @click.option("--auto-set", "auto_sets", multiple=True, metavar="KEY=VALUE",
               help="A setting of the --auto rule (repeatable): block_s [s], min_duration_s [s], "
                    "mean_tol [sigma], var_tol [factor], trend_tol [sigma], false_alarm "
-                   "[probability], max_gap_s [s].")
+                   "[probability], max_gap_s [s], highpass_hz [Hz] (judge only the wave band "
+                   "above it, without the slow motions).")
 @click.option("--auto-channels", "auto_channels", multiple=True, metavar="STREAM:CHANNEL,...",
               help="Channels the --auto stretches must be stationary in, comma-separated or "
                    "repeated [default: --channels, --input and --output].")
@@ -112,7 +113,9 @@ def segments_cmd(trial: str, segments: tuple[str, ...], auto: int | None, auto_s
     --auto N finds the N longest stretches whose mean and variance stay steady in every channel
     (change points by PELT on one-minute blocks, each change tested against the record's own noise
     at a stated false-alarm rate; see `trialkit.stationary`); every candidate is listed with what
-    ended it and why it was kept or not.
+    ended it and why it was kept or not. A towed body's pitch variance is mostly its slow motion
+    (periods of minutes), which the sea state hardly sets: --auto-set highpass_hz=0.05 judges the
+    wave band only.
 
     \b
     Examples:
@@ -121,6 +124,7 @@ def segments_cmd(trial: str, segments: tuple[str, ...], auto: int | None, auto_s
       trialkit segments run --channels towed_body:pitch --input tow_point:az --output towed_body:az \\
           --excitation 0.25
       trialkit segments trial --auto 3 --auto-channels attitude:pitch,towed/depth:fluid_pressure
+      trialkit segments trial --auto 3 --auto-set highpass_hz=0.05
     """
     from ..segments import segment_statistics
     from ..store import open_trial
@@ -150,6 +154,8 @@ def segments_cmd(trial: str, segments: tuple[str, ...], auto: int | None, auto_s
             a = table.auto
             rule = a.get("rule", {})
             head = f"--auto {a['requested']}: {a.get('found', 0)} found on {a.get('channel')}"
+            if rule.get("highpass_hz"):
+                head += f" above {rule['highpass_hz']:.3g} Hz"
             if rule.get("threshold") is not None:
                 head += (f" (blocks of {rule['block_s']:.3g} s; a change needs a likelihood ratio "
                          f">= {rule['threshold']:.3g}, false-alarm rate "
