@@ -105,3 +105,31 @@ def test_drive_from_a_glider_run_reproduces_its_towed_body(tmp_path: Path) -> No
     from dataclasses import replace
 
     assert pitch_std(replace(drive, surge=None)) < 0.7 * want
+
+
+def test_drive_uncertainties_stated_for_a_sea_trial_known_for_a_run() -> None:
+    """A sea trial's mean speed is the float's GPS, √2·σ/T off the tow point's; its tow-point
+    depth is the configured one (±0.5 m) unless a channel logs it; a RUN knows both."""
+    from trialkit.simulator.calibrate.features import drive_sigmas
+    from trialkit.simulator.calibrate.model import Drive
+    from trialkit.simulator.calibrate.records import GliderRecord
+    from trialkit.simulator.calibrate.residuals import NoiseOptions
+
+    t = np.arange(0.0, 300.0, 0.1)
+    z = np.zeros_like(t)
+    drive = Drive(t, z, 0.3, 0.0, 120.0, 120.0)
+    opts = NoiseOptions()
+    sea = GliderRecord(t, z, t, z + 0.3)
+    got = drive_sigmas(sea, drive, opts)
+    assert got["speed_sigma"] == pytest.approx(math.sqrt(2) * 0.5 / 120.0)
+    assert got["tow_depth_sigma"] == opts.sigma_tow_depth == 0.5
+    logged = drive_sigmas(sea, replace_drive(drive, tow_depth=6.4), opts)
+    assert logged["tow_depth_sigma"] == opts.sigma_depth_sensor
+    run = GliderRecord(t, z, t, z + 0.3, t_velocity=t, velocity=z + 0.3)
+    assert drive_sigmas(run, drive, opts) == {"speed_sigma": 0.0, "tow_depth_sigma": 0.0}
+
+
+def replace_drive(drive, **kw):  # type: ignore[no-untyped-def]
+    from dataclasses import replace
+
+    return replace(drive, **kw)

@@ -345,11 +345,23 @@ def test_the_sample_as_the_demo_calibrates_it(tmp_path: Path) -> None:
             "--out", str(out), "--params", CALIBRATION_PARAMS]
     for v in VALIDATION_SEGMENTS:
         args += ["--validate", v]
-    r = CliRunner().invoke(main, args)
+    r = CliRunner().invoke(main, [*args, "--json"])
     assert r.exit_code == 0, r.output
-    lines = r.stdout.splitlines()
-    verdict = [ln for ln in lines if ln.startswith("validation: ")]
-    assert len(verdict) == 1 and ("validated" in verdict[0]), r.stdout
+    d = json.loads(r.stdout)
+    # the fit is consistent with its noise model, and so are both held-out sea states
+    assert d["chi2"]["p_value"] > 0.05 and not d["chi2"]["scaled"], d["chi2"]
+    assert d["validation_verdict"]["validated"] is True, d["validation_verdict"]["text"]
+    assert d["validation_verdict"]["text"].startswith("validated: ")
+    # every interval, fitted or held, covers the generating value (datasets/sample/README.md)
+    truth = {"vertical_cable.normal_drag": 1.2, "towed_body.moment_rate": -0.045}
+    for p in d["parameters"] + [h for h in d["held"] if h.get("ci95")]:
+        lo, hi = p["ci95"]
+        assert lo <= truth[p["name"]] <= hi, p
+    # the GPS mean speed's and the unlogged tow-point depth's uncertainty are in the rows
+    sources = {s for seg in d["noise"] for t in seg["targets"].values()
+               for s in (t.get("systematic") or {})}
+    assert any(s.startswith("tow speed") for s in sources), sources
+    assert any(s.startswith("tow-point depth") for s in sources), sources
     fitted = tomllib_loads(out.read_text(encoding="utf-8"))
     comments = [ln for ln in out.read_text(encoding="utf-8").splitlines() if ln.startswith("#")]
     base = towsim.load_config("baseline")

@@ -173,6 +173,14 @@ def _print_result(res: Any) -> None:
               help="1σ of a depth or pressure sensor's offset [m].")
 @click.option("--tension-sigma", type=float, default=0.02, show_default=True, metavar="FRAC",
               help="1σ of the load cell's calibration, relative to the mean tension.")
+@click.option("--gps-offset-sigma", type=click.FloatRange(min=0.0), default=0.5,
+              show_default=True, metavar="M",
+              help="1σ of the tow point's along-track wander from the GPS antenna [m] (a wave "
+                   "glider's float): the mean speed of a T s segment is known to √2·σ/T.")
+@click.option("--tow-depth-sigma", type=click.FloatRange(min=0.0), default=0.5,
+              show_default=True, metavar="M",
+              help="1σ of the configured tow.depth [m] when no channel logs the tow point's "
+                   "depth (--depth sets it from the record).")
 @click.option("--validate", multiple=True, metavar="T0:T1",
               help="Held-out segment predicted with the fitted parameters and judged "
                    "(repeatable).")
@@ -203,14 +211,16 @@ def calibrate_cmd(trial: str, segments: tuple[str, ...], config: str, sets: tupl
                   depth: str | None, body_depth: str | None, lead_depth: str | None,
                   tension: str | None, alignment_sigma: float, water_density: float,
                   density_sigma: float, p_atm: float, p_atm_sigma: float, depth_sigma: float,
-                  tension_sigma: float, validate: tuple[str, ...], weights: str | None,
+                  tension_sigma: float, gps_offset_sigma: float, tow_depth_sigma: float,
+                  validate: tuple[str, ...], weights: str | None,
                   engine: str, scheduler: str | None, workers: int | None, max_evals: int,
                   interval_evals: int | None, scan: int | None, overwrite: bool,
                   as_json: bool) -> None:
     """Fit simulator parameters so the simulated towed body matches trial segments.
 
-    Aligns the two recorders' clocks, drives the simulator with the glider's measured speed and
-    heave, and compares the towed body's pitch and vertical-acceleration spectra, mean pitch,
+    Aligns the two recorders' clocks, drives the simulator with the glider's measured heave and
+    surge (its mean speed, and the speed's and the tow point's depth uncertainty carried into
+    every row), and compares the towed body's pitch and vertical-acceleration spectra, mean pitch,
     depth (from pressure), lead-fish depth and tension, each residual divided by its own
     standard error from the data (a χ²). Says first which parameters these data can identify
     (the others are held at their configured values, with the reason and what would identify
@@ -231,7 +241,8 @@ def calibrate_cmd(trial: str, segments: tuple[str, ...], config: str, sets: tupl
     opts = NoiseOptions(sigma_alignment=math.radians(alignment_sigma),
                         water_density=water_density, sigma_density=density_sigma, p_atm=p_atm,
                         sigma_p_atm=p_atm_sigma, sigma_depth_sensor=depth_sigma,
-                        sigma_tension=tension_sigma)
+                        sigma_tension=tension_sigma, sigma_gps_offset=gps_offset_sigma,
+                        sigma_tow_depth=tow_depth_sigma)
     start = load_config(config, list(sets))
     names = comma_list(params)
     targets = None

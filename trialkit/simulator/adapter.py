@@ -56,6 +56,8 @@ Overrides = Mapping[str, Any] | Sequence[str]
 # -------------------------------------------------------------------------------------------------
 TOW_SPEED = "tow.speed"
 """Tow speed through the water [m/s]."""
+TOW_DEPTH = "tow.depth"
+"""Mean depth of the tow point [m, positive down] in prescribed mode."""
 TOW_MODE = "tow.mode"
 """``"heave"`` (prescribed tow-point heave) or ``"glider"`` (the whole wave-glider system)."""
 TOW_RAMP_TIME = "tow.ramp_time"

@@ -354,7 +354,7 @@ class CalibrationResult:
         else:
             fitted_t, run_t = output_paths(out, run_out, overwrite=overwrite,
                                             inputs=[] if self.trial is None else [self.trial])
-        cfg = mdl.fitted_config(self.fitted_values, seg.drive.speed)
+        cfg = mdl.fitted_config(self.fitted_values, seg.drive.speed, seg.drive.tow_depth)
         text = adapter.dump_config(cfg)
         labels = ", ".join(f.label for f in self.fits) if self.fits else seg.label
         header = [f"# trialkit calibrate: fitted to {self.trial} segment{'s' if len(self.fits) > 1 else ''} "

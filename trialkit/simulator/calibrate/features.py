@@ -14,7 +14,7 @@ the two target by target (:data:`~trialkit.simulator.calibrate.residuals.TARGETS
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -188,8 +188,16 @@ def make_drive(
         # a velocity record (a RUN's, or the GPS joined to the accelerometer) keeps its own slow
         # part over the spin-up: the surge is its departure from the segment's mean speed
         su = su - (speed if (glider.velocity is not None or along is not None) else su.mean())
+    tow_depth = None
+    if glider.tow_depth is not None and glider.t_depth is not None:
+        # over the window whose mean the heave leaves out, so the simulated tow point's mean
+        # depth over it is the logged one
+        m_d = ((glider.t_depth >= grid[0]) & (glider.t_depth <= t1)
+               & np.isfinite(glider.tow_depth))
+        if np.any(m_d):
+            tow_depth = float(np.mean(glider.tow_depth[m_d]))
     return Drive(t, hv * w, speed, t0 - spinup_s, spinup_s, t1 - t0,
-                 None if su is None else su * w)
+                 None if su is None else su * w, tow_depth)
 
 
 # -------------------------------------------------------------------------------------------------
@@ -473,6 +481,36 @@ def _slow(ch: ChannelRecord | None, offset_s: float, grid: FloatArray, label: st
     return v, None
 
 
+def drive_sigmas(glider: GliderRecord, drive: Drive, opts: NoiseOptions) -> dict[str, float]:
+    """The 1σ of a drive's mean speed [m/s] and of its tow point's mean depth [m].
+
+    A RUN's tow point logs its own velocity and depth: both known (0). A sea trial's mean speed is
+    the GPS's, whose antenna (the float) and the tow point (the submerged glider) wander apart by
+    ``opts.sigma_gps_offset`` along the track: over a segment of T seconds the means differ by
+    √2·σ/T. Its tow point's depth is the logged one (``opts.sigma_depth_sensor``) or, when no
+    channel logs it, the configured ``tow.depth`` (``opts.sigma_tow_depth``).
+
+    Parameters
+    ----------
+    glider
+        The glider's record.
+    drive
+        The segment's drive.
+    opts
+        The stated noise-model parts.
+
+    Returns
+    -------
+    dict
+        ``speed_sigma`` [m/s] and ``tow_depth_sigma`` [m], as :class:`Drive` fields.
+    """
+    if glider.velocity is not None:  # a RUN's own tow point
+        return {"speed_sigma": 0.0, "tow_depth_sigma": 0.0}
+    speed = math.sqrt(2.0) * opts.sigma_gps_offset / max(drive.duration_s, 1e-9)
+    depth = opts.sigma_depth_sensor if drive.tow_depth is not None else opts.sigma_tow_depth
+    return {"speed_sigma": speed, "tow_depth_sigma": depth}
+
+
 def segment_data(
     label: str,
     glider: GliderRecord,
@@ -542,6 +580,8 @@ def segment_data(
                         label=label)
     f_hp = max(DEFAULT_HIGHPASS_HZ, band.fmin) if f_highpass is None else f_highpass
     drive = make_drive(glider, t0, t1, spinup_s=spinup_s, fs=fs, f_highpass=f_hp)
+    sig = drive_sigmas(glider, drive, opts)
+    drive = replace(drive, speed_sigma=sig["speed_sigma"], tow_depth_sigma=sig["tow_depth_sigma"])
     depth, pres = _slow(body.depth, offset_s, grid, label, opts)
     lead, lpres = _slow(body.lead_depth, offset_s, grid, label, opts)
     tension, _ = _slow(body.tension, offset_s, grid, label, opts)
@@ -623,6 +663,76 @@ def segment_noise(seg: SegmentData, sim: Series) -> SegmentNoise:
     mask = spectral.band_mask(pp.f, band.fmin - 1e-9, band.fmax + 1e-9)
     return _segment_noise(meas, sim, pp, pa, pang, mask, seg.groups, band.fs, band.window_s,
                           (band.fmin, band.fmax), seg.options)
+
+
+def drive_variations(seg: SegmentData) -> list[tuple[str, Drive]]:
+    """The segment's drive with each stated uncertainty moved by its 1σ, and that source's name.
+
+    The mean speed (:attr:`Drive.speed_sigma`; one error per segment) and the tow point's mean
+    depth (:attr:`Drive.tow_depth_sigma`; one error shared by every segment: one umbilical).
+
+    Parameters
+    ----------
+    seg
+        The segment.
+    """
+    d = seg.drive
+    out = []
+    if d.speed_sigma > 0:
+        out.append((f"tow speed ±{d.speed_sigma:.2g} m/s ({seg.label})",
+                    replace(d, speed=d.speed + d.speed_sigma)))
+    if d.tow_depth_sigma > 0:
+        out.append((f"tow-point depth ±{d.tow_depth_sigma:.2g} m",
+                    replace(d, depth_offset=d.tow_depth_sigma)))
+    return out
+
+
+def with_drive_systematics(seg: SegmentData, noise: SegmentNoise, base: Features,
+                           moved: Sequence[tuple[str, Response | str]]
+                           ) -> tuple[SegmentNoise, list[str]]:
+    """The segment's noise with each drive uncertainty's effect on its rows as a systematic part.
+
+    Each row's change when the source moves by its 1σ is that source's SE for the row, signed,
+    so the rows it moves together stay correlated (:func:`~.residuals.whiten`): an error in the
+    variables of the drive, carried into the χ² and through it into every interval.
+
+    Parameters
+    ----------
+    seg
+        The segment.
+    noise
+        Its noise without them.
+    base
+        The simulation's features at the reference point.
+    moved
+        Per source (:func:`drive_variations`): its name and the simulation with it moved (or the
+        reason it failed).
+
+    Returns
+    -------
+    tuple
+        The noise with the new systematic parts, and the sources that could not be simulated.
+    """
+    here = segment_rows(base, seg, noise)
+    sysd = {t: dict(v) for t, v in noise.systematic.items()}
+    bad = []
+    for source, r in moved:
+        if not isinstance(r, Response):
+            bad.append(f"{source}: {r}")
+            continue
+        try:
+            rows = segment_rows(simulated_features(simulated_on_grid(r, seg), seg), seg, noise)
+        except CalibrationError as e:
+            bad.append(f"{source}: {e}")
+            continue
+        for target, tr in rows.items():
+            if target in here and len(tr.values) == len(here[target].values):
+                sysd.setdefault(target, {})[source] = tr.values - here[target].values
+    detail = {t: dict(v) for t, v in noise.detail.items()}
+    for target, parts in sysd.items():
+        det = detail.setdefault(target, {})
+        det["systematic"] = {src: np.asarray(a).tolist() for src, a in parts.items()}
+    return replace(noise, systematic=sysd, detail=detail), bad
 
 
 def segment_rows(sim: Features, seg: SegmentData, noise: SegmentNoise) -> dict[str, TargetRows]:

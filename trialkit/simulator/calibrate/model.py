@@ -48,6 +48,15 @@ class Drive:
     surge
         Tow-point velocity about ``speed`` [m/s, forward] at ``t``, ramped in like the heave
         (``None``: a steady speed).
+    tow_depth
+        The tow point's mean depth over the segment [m, positive down] where a channel logs it
+        (a RUN's tow point, a ``depth`` record); ``None``: the configuration's ``tow.depth``.
+    speed_sigma
+        1σ [m/s] of ``speed`` (0: known; a RUN's).
+    tow_depth_sigma
+        1σ [m] of the tow point's mean depth (``tow_depth``'s, or the configured value's).
+    depth_offset
+        Added to the tow point's mean depth [m] (the noise model's sensitivity runs).
     """
 
     t: FloatArray
@@ -57,6 +66,10 @@ class Drive:
     spinup_s: float
     duration_s: float
     surge: FloatArray | None = None
+    tow_depth: float | None = None
+    speed_sigma: float = 0.0
+    tow_depth_sigma: float = 0.0
+    depth_offset: float = 0.0
 
     @property
     def velocity(self) -> FloatArray:
@@ -243,6 +256,10 @@ class TowsimModel:
         if drive is not None:
             extra.update({adapter.TOW_SPEED: drive.speed, adapter.RUN_DURATION: float(drive.t[-1]),
                           adapter.TOW_RAMP_TIME: 0.0, adapter.RUN_ANALYSIS_START: drive.spinup_s})
+            if drive.tow_depth is not None or drive.depth_offset:
+                depth = (float(self._get(adapter.TOW_DEPTH)) if drive.tow_depth is None
+                         else drive.tow_depth)
+                extra[adapter.TOW_DEPTH] = depth + drive.depth_offset
         return adapter.load_config(self.config, extra, name=self.name)
 
     def value(self, name: str) -> float:
@@ -347,7 +364,8 @@ class TowsimModel:
         res = self.simulate(values, drive, quiet=True)
         return response_from_streams(res.streams, wall_s=time.perf_counter() - t0)
 
-    def fitted_config(self, values: Mapping[str, float], speed: float) -> Config:
+    def fitted_config(self, values: Mapping[str, float], speed: float,
+                      tow_depth: float | None = None) -> Config:
         """The configuration with fitted ``values`` and the segment's mean tow speed.
 
         Its IMU rate is the starting configuration's own (not the trial's, :meth:`sampled_like`).
@@ -358,9 +376,13 @@ class TowsimModel:
             Configuration key → fitted value (the key's unit).
         speed
             Tow speed [m/s].
+        tow_depth
+            The tow point's logged mean depth [m, positive down]; ``None`` keeps the configured.
         """
-        return self._cfg({**values, adapter.TOW_SPEED: speed,
-                          "run.imu_rate": self._own_imu_rate})
+        extra = {**values, adapter.TOW_SPEED: speed, "run.imu_rate": self._own_imu_rate}
+        if tow_depth is not None:
+            extra[adapter.TOW_DEPTH] = tow_depth
+        return self._cfg(extra)
 
 
 def _cols(streams: Mapping[str, Any], name: str) -> dict[str, FloatArray]:

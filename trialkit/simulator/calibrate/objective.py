@@ -28,10 +28,12 @@ from .errors import CalibrationError
 from .features import (
     Features,
     SegmentData,
+    drive_variations,
     segment_noise,
     segment_rows,
     simulated_features,
     simulated_on_grid,
+    with_drive_systematics,
 )
 from .model import Model, Response, run_task
 from .parameters import Parameters
@@ -212,11 +214,37 @@ class Objective:
         got = self.simulated(u)
         if got is None:
             raise CalibrationError("the noise reference point cannot be simulated")
+        base = [segment_noise(seg, s) for seg, (s, _) in zip(self.segments, got, strict=True)]
+        base = self._drive_systematics(u, got, base)
         with self._lock:
-            self.noise = [segment_noise(seg, s) for seg, (s, _) in zip(self.segments, got,
-                                                                       strict=True)]
+            self.noise = base
             self.noise_at = tuple(np.asarray(u, dtype=np.float64))
             self._res.clear()
+
+    def _drive_systematics(self, u: FloatArray, got: Sequence[tuple[Series, Features]],
+                           base: list[SegmentNoise]) -> list[SegmentNoise]:
+        """``base`` with each drive's stated uncertainties carried into its rows.
+
+        One batch of :func:`~.features.drive_variations` runs at ``u``
+        (:func:`~.features.with_drive_systematics`).
+        """
+        vals = self.values(u)
+        plan = [(k, source, drive) for k, seg in enumerate(self.segments)
+                for source, drive in drive_variations(seg)]
+        if not plan:
+            return base
+        t0 = time.perf_counter()
+        resps = self.runner.map(run_task, [(self.model, vals, d) for _, _, d in plan])
+        with self._lock:
+            self.sim_wall += time.perf_counter() - t0
+            self.runs += len(plan)
+        out = list(base)
+        for k, seg in enumerate(self.segments):
+            moved = [(src, r) for (j, src, _), r in zip(plan, resps, strict=True) if j == k]
+            if moved:
+                out[k], bad = with_drive_systematics(seg, out[k], got[k][1], moved)
+                self.failures += bad
+        return out
 
     def rows(self, u: FloatArray) -> list[dict[str, TargetRows]] | None:
         """Per segment, every target's rows at ``u`` with the current SEs (``None``: failed).

@@ -150,6 +150,9 @@ class GliderRecord:
     t_velocity, velocity
         The tow point's own along-track velocity record [s], [m/s] (a RUN's; ``None`` for a sea
         trial, whose speed over ground is the float's GPS, not the submerged glider's).
+    tow_depth
+        The tow point's depth [m, positive down] at ``t_depth`` where a channel logs it (a RUN's
+        tow point, a depth record); ``None`` otherwise.
     t_gps, gps_north, gps_east
         The GPS's horizontal velocity [s], [m/s north], [m/s east] (``GLOBAL_POSITION_INT``
         ``vx``/``vy``; ``None`` without it): signed, so its mean along the track is the mean
@@ -171,6 +174,7 @@ class GliderRecord:
     a_along: FloatArray | None = None
     t_velocity: FloatArray | None = None
     velocity: FloatArray | None = None
+    tow_depth: FloatArray | None = None
     t_gps: FloatArray | None = None
     gps_north: FloatArray | None = None
     gps_east: FloatArray | None = None
@@ -304,6 +308,7 @@ def glider_record(
         speed = _si(trial, key, "speed")
         return GliderRecord(t, _si(trial, key, "az"), t, speed, t, z - np.mean(z),
                             a_along=_si(trial, key, "ax"), t_velocity=t, velocity=speed,
+                            tow_depth=-z,
                             streams={"acceleration": f"{key}:az", "speed": f"{key}:speed",
                                      "heave": f"{key}:z", "surge": f"{key}:speed"},
                             time_base=trial.info(key)["time_base"], clock=_clock_of(trial, key))
@@ -377,6 +382,7 @@ def glider_record(
         dk, dc = split_address(depth)
         dv = _si(trial, dk, dc)
         rec.t_depth, rec.heave = np.asarray(td, dtype=np.float64), -(dv - np.nanmean(dv))
+        rec.tow_depth = np.asarray(dv, dtype=np.float64)
         used["heave"] = f"{depth} (depth, positive down)"
     return rec
 

@@ -131,6 +131,18 @@ class NoiseOptions:
         1σ [m] of a depth or pressure sensor's offset (its calibration; default 0.05 m).
     sigma_tension
         1σ of a load cell's calibration, relative to the mean tension [–] (default 0.02).
+    sigma_gps_offset
+        1σ [m] of the tow point's along-track wander relative to the GPS antenna (a wave glider's
+        float; default 0.5 m, the submerged glider on its 6 m umbilical): the mean speed over a
+        segment of T seconds is then known to √2·σ/T, carried into every row through its
+        sensitivity to the speed (one simulation per segment). 0 for a RUN, whose tow point
+        logs its own velocity.
+    sigma_tow_depth
+        1σ [m] of the tow point's mean depth when no channel logs it (default 0.5 m: a wave
+        glider's tow point hangs below its umbilical's length by the float's draft and the
+        attachment offsets, 0.45 m for the baseline glider, which a nominal ``tow.depth`` leaves
+        out), carried into the rows like the speed; a logged tow-point depth (``depth=``) sets
+        the depth and its sensor's ``sigma_depth_sensor`` applies instead.
     gravity
         [m/s²] for pressure → depth.
     psd_floor_db
@@ -150,6 +162,8 @@ class NoiseOptions:
     sigma_p_atm: float = 500.0
     sigma_depth_sensor: float = 0.05
     sigma_tension: float = 0.02
+    sigma_gps_offset: float = 0.5
+    sigma_tow_depth: float = 0.5
     gravity: float = G0
     psd_floor_db: float = 0.05
     band_bins: int = BAND_BINS
@@ -161,7 +175,9 @@ class NoiseOptions:
                 "water_density_kg_m3": self.water_density,
                 "sigma_density_kg_m3": self.sigma_density, "p_atm_pa": self.p_atm,
                 "sigma_p_atm_pa": self.sigma_p_atm, "sigma_depth_sensor_m": self.sigma_depth_sensor,
-                "sigma_tension_relative": self.sigma_tension, "psd_floor_db": self.psd_floor_db,
+                "sigma_tension_relative": self.sigma_tension,
+                "sigma_gps_offset_m": self.sigma_gps_offset,
+                "sigma_tow_depth_m": self.sigma_tow_depth, "psd_floor_db": self.psd_floor_db,
                 "band_bins": float(self.band_bins)}
 
     def text(self) -> str:
@@ -169,7 +185,9 @@ class NoiseOptions:
         return (f"noise model: IMU alignment ±{math.degrees(self.sigma_alignment):.2g}°, "
                 f"sea water {self.water_density:g} ± {self.sigma_density:g} kg/m³, "
                 f"atmosphere {self.p_atm:g} ± {self.sigma_p_atm:g} Pa, depth sensor "
-                f"±{self.sigma_depth_sensor:g} m, tension ±{100 * self.sigma_tension:g} %, PSD "
+                f"±{self.sigma_depth_sensor:g} m, tension ±{100 * self.sigma_tension:g} %, "
+                f"tow point ±{self.sigma_gps_offset:g} m along track from the GPS and "
+                f"±{self.sigma_tow_depth:g} m in depth when not logged, PSD "
                 f"rows ≥ {self.psd_floor_db:g} dB; "
                 + ("every compared PSD bin a row" if self.band_bins == 1 else
                    f"PSD rows are means of {self.band_bins} bins")

@@ -24,7 +24,15 @@ import numpy.typing as npt
 import scipy.stats
 
 from ..parallel import Runner
-from .features import SegmentData, segment_noise, segment_rows, simulated_features, simulated_on_grid
+from .features import (
+    SegmentData,
+    drive_variations,
+    segment_noise,
+    segment_rows,
+    simulated_features,
+    simulated_on_grid,
+    with_drive_systematics,
+)
 from .fit import FD_STEP, LEVEL, SegmentMisfit, misfit_of
 from .model import Model, ok, run_task
 from .parameters import ParamSpec
@@ -72,10 +80,13 @@ def validate_segments(
         steps.append((k, h, {**fitted, specs[k].name: specs[k].from_u(float(vh[k] + h))}))
     per = 2 + n
     tasks = []
+    varied = [drive_variations(v) for v in segments]
     for v in segments:
         tasks += [(model, dict(start), v.drive), (model, dict(fitted), v.drive)]
         tasks += [(model, dict(vals), v.drive) for _, _, vals in steps]
-    resps = runner.map(run_task, tasks)
+    extra = [(model, dict(fitted), d) for var in varied for _, d in var]
+    resps_all = runner.map(run_task, tasks + extra)
+    resps, rest = resps_all[:len(tasks)], list(resps_all[len(tasks):])
     w = effective_weights(weights)
     every = {t: 1.0 for t in TARGETS}
     out = []
@@ -83,6 +94,11 @@ def validate_segments(
         s0 = simulated_on_grid(ok(resps[per * i]), v)
         s1 = simulated_on_grid(ok(resps[per * i + 1]), v)
         nz = segment_noise(v, s1)
+        mine, rest = rest[:len(varied[i])], rest[len(varied[i]):]
+        if mine:
+            nz, _ = with_drive_systematics(v, nz, simulated_features(s1, v),
+                                           [(src, r) for (src, _), r in zip(varied[i], mine,
+                                                                            strict=True)])
         before = combine([segment_rows(simulated_features(s0, v), v, nz)], every)
         after = combine([segment_rows(simulated_features(s1, v), v, nz)], every)
         mis = misfit_of(v.label, v, before, after, w)
