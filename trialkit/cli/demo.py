@@ -198,7 +198,10 @@ def calibration_lines(cal: dict[str, Any]) -> list[str]:
         out.append(f"  calibrated {p['name']} = {p['value']:.4g}, 95 % {p.get('interval') or '–'} "
                    f"({p.get('verdict') or p.get('method')})")
     for h in cal.get("held") or []:
-        out.append(f"  held {h['name']} = {h['value']:.4g} (not written as fitted): {h['verdict']}")
+        got = (f"; the fit gave {h['fitted_value']:.4g}, 95 % {h['interval']}"
+               if h.get("fitted_value") is not None and h.get("interval") else "")
+        out.append(f"  held {h['name']} = {h['value']:.4g} (not written as fitted): "
+                   f"{h['verdict']}{got}")
     chi2 = cal.get("chi2") or {}
     if chi2.get("total") is not None:
         out.append(f"  fit: χ² = {chi2['total']:.4g} for ν = {chi2.get('dof')} "
