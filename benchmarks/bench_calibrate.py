@@ -117,7 +117,8 @@ def main() -> int:
     print(f"  waiting for simulator batches          {tm['simulation_s']:7.1f} s "
           f"({100 * tm['simulation_s'] / tm['total_s']:.0f} %)")
     print(f"  summed compute of the runs             {tm['simulation_compute_s']:7.1f} s "
-          f"({tm['simulation_compute_s'] / max(n, 1):.2f} s per 220 s run)")
+          f"({tm['simulation_compute_s'] / max(n, 1):.2f} s per run: the 200 s segment and its "
+          "spin-up)")
     print(f"\n{'parameter':34s} {'truth':>9s} {'fitted':>9s}  {'95 % interval':24s} method    "
           "verdict")
     for p in res.parameters:
