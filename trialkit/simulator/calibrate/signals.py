@@ -174,6 +174,23 @@ def surge_from_acceleration(
     return _integrate(a_along, fs, 1, f_highpass, "surge", low)
 
 
+def _level_specific_force(fx_in: npt.ArrayLike, fy_in: npt.ArrayLike, fz_in: npt.ArrayLike,
+                          pitch: npt.ArrayLike, roll: npt.ArrayLike
+                          ) -> tuple[FloatArray, FloatArray]:
+    """A body-frame (FRD) specific force [m/s²] in the level frame: (forward, up) components.
+
+    The first and (negated) third rows of the body-to-level rotation for pitch θ and roll φ.
+    """
+    th = np.asarray(pitch, dtype=np.float64)
+    ph = np.asarray(roll, dtype=np.float64)
+    fx = np.asarray(fx_in, dtype=np.float64)
+    fy = np.asarray(fy_in, dtype=np.float64)
+    fz = np.asarray(fz_in, dtype=np.float64)
+    fwd = np.cos(th) * fx + np.sin(th) * np.sin(ph) * fy + np.sin(th) * np.cos(ph) * fz
+    up = np.sin(th) * fx - np.sin(ph) * np.cos(th) * fy - np.cos(ph) * np.cos(th) * fz
+    return np.asarray(fwd, dtype=np.float64), np.asarray(up, dtype=np.float64)
+
+
 def along_track_acceleration(
     accel_x: npt.ArrayLike,
     accel_z: npt.ArrayLike,
@@ -198,13 +215,7 @@ def along_track_acceleration(
     roll
         Roll φ [rad], starboard down positive.
     """
-    th = np.asarray(pitch, dtype=np.float64)
-    ph = np.asarray(roll, dtype=np.float64)
-    fx = np.asarray(accel_x, dtype=np.float64)
-    fy = np.asarray(accel_y, dtype=np.float64)
-    fz = np.asarray(accel_z, dtype=np.float64)
-    return np.asarray(np.cos(th) * fx + np.sin(th) * np.sin(ph) * fy
-                      + np.sin(th) * np.cos(ph) * fz, dtype=np.float64)
+    return _level_specific_force(accel_x, accel_y, accel_z, pitch, roll)[0]
 
 
 def vertical_acceleration(
@@ -234,13 +245,7 @@ def vertical_acceleration(
     g
         Gravitational acceleration [m/s²].
     """
-    th = np.asarray(pitch, dtype=np.float64)
-    ph = np.asarray(roll, dtype=np.float64)
-    fx = np.asarray(accel_x, dtype=np.float64)
-    fy = np.asarray(accel_y, dtype=np.float64)
-    fz = np.asarray(accel_z, dtype=np.float64)
-    return np.asarray(np.sin(th) * fx - np.sin(ph) * np.cos(th) * fy
-                      - np.cos(ph) * np.cos(th) * fz - g, dtype=np.float64)
+    return _level_specific_force(accel_x, accel_y, accel_z, pitch, roll)[1] - g
 
 
 def bandpass(x: FloatArray, fs: float, band: tuple[float, float]) -> FloatArray:
